@@ -1,1 +1,19 @@
-//! PGEP
+//! # pgep — planetary-gear electrical powertrain (PGEP) transient torsional model
+//!
+//! A safe-Rust library of the corrected PGEP model of `model-spec.md` (seed: Wang et al.,
+//! MSSP 2021) and, in [`fmi2`], an FMI 2.0 Co-Simulation C ABI around it.
+//!
+//! Data flows one way: [`params::Params`] → derived constants ([`gear::GearSet`],
+//! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
+//! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
+#![deny(unsafe_op_in_unsafe_fn)]
+
+pub mod gear;
+pub mod metrics;
+pub mod model;
+pub mod modes;
+pub mod params;
+pub mod shaper;
+pub mod sim;
+pub mod solver;
+pub mod vehicle;

@@ -1,0 +1,132 @@
+#!/usr/bin/env python3
+"""Copy the PGEP reference data into the repository (tests/data), trimmed.
+
+Usage:
+    python3 scripts/trim_reference_data.py /path/to/shared [--out tests/data] [--gzip]
+
+`shared` is the folder that holds `reference/` (the independent reference implementation's
+output) and `spec/` (the TOML parameter sets). Only the Python standard library is used, so
+this runs without the project's venv.
+
+What it does
+------------
+* `reference/metrics.json`, `modes.json`, `compliant_metrics.json`, `compliant_modes.json`
+  and `spec/pgep-reference.toml`, `spec/pgep-compliant.toml` are copied byte for byte.
+* The four reference runs are rewritten with a fixed column selection (by header name, in
+  the order below); every row is kept (1e-4 s grid) and every value is copied as the
+  original text (7 significant digits), so no precision is lost or invented.
+* `SOURCES.sha256` records the SHA-256 of every source file and every written file.
+
+With `--gzip` the CSVs are written as `.csv.gz`; by default they are plain `.csv`
+(the four files total about 8.8 MB).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import gzip
+import hashlib
+import os
+import shutil
+import sys
+
+PAPER_COLUMNS = (
+    ["time", "v", "a", "jerk", "jerk_lp10", "a_rp", "T_m", "T_hyd",
+     "w_sun", "w_carrier", "w_ring"]
+    + [f"delta_s{i}" for i in range(1, 5)]
+    + [f"delta_r{i}" for i in range(1, 5)]
+    + [f"F_s{i}" for i in range(1, 5)]
+    + [f"F_r{i}" for i in range(1, 5)]
+    + ["v_ref", "a_rp_planet_rms"]
+)
+COMPLIANT_COLUMNS = PAPER_COLUMNS + [
+    "jerk_lp2", "v_fd", "v_hub", "T_hs", "F_x", "a_rp_binrms", "a_rp_planet_binrms",
+]
+
+RUNS = {
+    "paper_ecbd_conventional.csv": PAPER_COLUMNS,
+    "paper_ecbd_tsrbm_dt090.csv": PAPER_COLUMNS,
+    "compliant_ecbd_conventional.csv": COMPLIANT_COLUMNS,
+    "compliant_ecbd_tsrbm_dt090.csv": COMPLIANT_COLUMNS,
+}
+COPIES = {
+    "reference": ["metrics.json", "modes.json", "compliant_metrics.json", "compliant_modes.json"],
+    "spec": ["pgep-reference.toml", "pgep-compliant.toml"],
+}
+
+
+def sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def trim_csv(src: str, dst: str, columns: list[str], use_gzip: bool) -> tuple[int, int]:
+    with open(src, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        missing = [c for c in columns if c not in header]
+        if missing:
+            raise SystemExit(f"{src}: missing columns {missing}")
+        idx = [header.index(c) for c in columns]
+        opener = (lambda p: gzip.open(p, "wt", newline="", compresslevel=9)) if use_gzip \
+            else (lambda p: open(p, "w", newline=""))
+        rows = 0
+        with opener(dst) as g:
+            w = csv.writer(g, lineterminator="\n")
+            w.writerow(columns)
+            for row in reader:
+                if not row:
+                    continue
+                if len(row) != len(header):
+                    raise SystemExit(f"{src}: row {rows + 2} has {len(row)} fields")
+                w.writerow([row[i] for i in idx])
+                rows += 1
+    return rows, len(header) - len(columns)
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("shared", help="path of the shared folder (holds reference/ and spec/)")
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--out", default=os.path.join(here, "..", "tests", "data"))
+    ap.add_argument("--gzip", action="store_true", help="write .csv.gz instead of .csv")
+    args = ap.parse_args(argv)
+
+    out = os.path.abspath(args.out)
+    os.makedirs(out, exist_ok=True)
+    sums: list[str] = []
+
+    for sub, names in COPIES.items():
+        for name in names:
+            src = os.path.join(args.shared, sub, name)
+            dst = os.path.join(out, name)
+            shutil.copyfile(src, dst)
+            sums.append(f"{sha256(src)}  source:{sub}/{name}")
+            sums.append(f"{sha256(dst)}  {name}")
+            print(f"copied   {sub}/{name}")
+
+    for name, cols in RUNS.items():
+        src = os.path.join(args.shared, "reference", name)
+        dst = os.path.join(out, name + (".gz" if args.gzip else ""))
+        rows, dropped = trim_csv(src, dst, cols, args.gzip)
+        other = dst[:-3] if args.gzip else dst + ".gz"
+        if os.path.exists(other):
+            os.remove(other)
+        sums.append(f"{sha256(src)}  source:reference/{name}")
+        sums.append(f"{sha256(dst)}  {os.path.basename(dst)}")
+        print(f"trimmed  reference/{name}: {rows} rows, {len(cols)} columns kept, "
+              f"{dropped} dropped, {os.path.getsize(dst) / 1e6:.2f} MB")
+
+    with open(os.path.join(out, "SOURCES.sha256"), "w") as f:
+        f.write("# sha256 of the shared/ sources and of the files written here "
+                "(scripts/trim_reference_data.py)\n")
+        f.write("\n".join(sums) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
