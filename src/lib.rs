@@ -17,3 +17,4 @@ pub mod shaper;
 pub mod sim;
 pub mod solver;
 pub mod vehicle;
+pub mod fmi2;

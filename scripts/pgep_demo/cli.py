@@ -1,0 +1,148 @@
+"""scripts/demo.py: the paper's Table 3 and figures, computed THROUGH dist/PGEP.fmu with fmpy.
+
+Runs (all 0 ... 0.6 s, Ec-BD unless stated):
+  1. standard scenario, shaper 0 (Conventional-RBM) and shaper 1 (TS-RBM cubic, tsrbm_dt 0.09)
+     -> metrics, Table 3 layout (stdout, out/comparison.csv, out/comparison.md),
+        figures 21 (motor torque), 24 (speed), 25 (jerk), 26 (a_rp envelope);
+  2. distributions 1/2/3 with Conventional-RBM -> figure 13-17 (T_m, T_hyd, speed, jerk);
+  3. backlash sweep backlash_sun = backlash_ring in {0.5, 1, 1.5, 2} x 5.682e-5 m, both
+     shapers -> figures 18-20, out/backlash_sweep.csv.
+
+Output grid: by default 1e-5 s, the grid the spec defines the metrics on (§16.1), compared
+with metrics.json -> metrics_dt1e5; with --output-interval 1e-4 the metrics follow the
+1e-4 s CSV convention and are compared with metrics_from_csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+from . import data as pdata
+from . import fmu as pfmu
+from . import metrics as M
+from . import plots, report
+from .paths import DIST_FMU, OUT_DIR
+
+BACKLASH_NOMINAL = 5.682e-5
+BACKLASH_FACTORS = (0.5, 1.0, 1.5, 2.0)
+SHAPERS = {"conventional": {"shaper": 0}, "tsrbm": {"shaper": 1, "tsrbm_dt": 0.09}}
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog="scripts/demo", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fmu", default=str(DIST_FMU), help="FMU to run (default dist/PGEP.fmu)")
+    ap.add_argument("--out", default=str(OUT_DIR), help="output folder (default out/)")
+    ap.add_argument("--output-interval", type=float, default=1e-5,
+                    help="output (= communication) interval of the main runs [s] (default 1e-5)")
+    ap.add_argument("--sweep-interval", type=float, default=None,
+                    help="interval of the distribution and backlash runs (default: --output-interval)")
+    ap.add_argument("--quick", action="store_true", help="1e-4 s everywhere (about 10x faster)")
+    ap.add_argument("--no-sweeps", action="store_true", help="only the two main runs and Table 3")
+    ap.add_argument("--stop-time", type=float, default=0.6)
+    return ap.parse_args(argv)
+
+
+def _run(fmu, params, args, interval, label, n=4):
+    t = time.perf_counter()
+    res = pfmu.simulate(fmu, params, args.stop_time, interval, pfmu.standard_outputs(n), progress=label)
+    print(f"    {label}: {len(res)} samples in {time.perf_counter() - t:.1f} s", flush=True)
+    return res
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.quick:
+        args.output_interval = 1e-4
+    sweep_dt = args.sweep_interval or args.output_interval
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = args.fmu
+    if not Path(fmu).is_file():
+        print(f"error: {fmu} not found (run scripts/build-fmu)", file=sys.stderr)
+        return 2
+
+    ref_json = pdata.reference_metrics()
+    windows = pdata.windows_from_json(ref_json)
+    fine = args.output_interval <= 1e-5 * (1 + 1e-9)
+    ref_key = "metrics_dt1e5" if fine else "metrics_from_csv"
+    grid = f"{args.output_interval:g} s output grid"
+    print(f"PGEP demo through {fmu}\n  metrics on the {grid} "
+          f"({'the spec grid, compared with metrics_dt1e5' if fine else 'CSV convention, compared with metrics_from_csv'})")
+
+    # ---------------------------------------------------------------- 1. main runs
+    print("[1/3] standard scenario, Conventional-RBM and TS-RBM")
+    runs = {k: _run(fmu, p, args, args.output_interval, f"{k} ({grid})") for k, p in SHAPERS.items()}
+    mets = {k: M.compute_metrics(r, windows) for k, r in runs.items()}
+
+    rows = report.table_rows(mets["conventional"], mets["tsrbm"])
+    ref_rows = report.reference_rows(mets["conventional"], mets["tsrbm"], ref_json, ref_key)
+    text = report.format_text(report.HEADER, rows)
+    print("\nTable 3 layout: ours (through the FMU) vs [W21]\n")
+    print(text)
+    for n in report.NOTES:
+        print("  * " + n)
+    print(f"\nOurs vs the independent reference implementation (metrics.json -> {ref_key}):\n")
+    print(report.format_text(report.REF_HEADER, ref_rows))
+
+    report.write_csv(out / "comparison.csv", report.HEADER, rows)
+    report.write_csv(out / "comparison_vs_reference.csv", report.REF_HEADER, ref_rows)
+    md = ["# PGEP: Conventional-RBM vs TS-RBM through dist/PGEP.fmu", "",
+          f"Standard scenario (Ec-BD, 80 km/h, t0 = 0.2 s, N = 4), fmpy co-simulation, {grid}.", "",
+          "## Table 3 layout: ours vs [W21]", "", report.format_markdown(report.HEADER, rows), ""]
+    md += [f"* {n}" for n in report.NOTES]
+    md += ["", f"## Ours vs the independent reference implementation (`metrics.json` → `{ref_key}`)", "",
+           report.format_markdown(report.REF_HEADER, ref_rows), ""]
+    (out / "comparison.md").write_text("\n".join(md) + "\n")
+
+    refs = {"conventional": pdata.reference_run("conventional"),
+            "TS-RBM": pdata.reference_run("tsrbm_dt090")}
+    figs = [plots.motor_torque(runs, refs, out), plots.vehicle_speed(runs, refs, out),
+            plots.jerk(runs, refs, out), plots.arp_envelope(runs, out)]
+
+    if not args.no_sweeps:
+        # ------------------------------------------------------------ 2. distributions
+        print("[2/3] braking distributions 1/2/3 (Conventional-RBM)")
+        dist_runs = {}
+        for d in (1, 2, 3):
+            if d == 3 and sweep_dt == args.output_interval:
+                dist_runs[d] = runs["conventional"]
+            else:
+                dist_runs[d] = _run(fmu, {"distribution": d, "shaper": 0}, args, sweep_dt, f"distribution {d}")
+        figs.append(plots.distributions(dist_runs, out))
+
+        # ------------------------------------------------------------ 3. backlash sweep
+        print("[3/3] backlash sweep (backlash_sun = backlash_ring)")
+        sweep_rows, conv_hist = [], {}
+        for f in BACKLASH_FACTORS:
+            b = f * BACKLASH_NOMINAL
+            for name, p in SHAPERS.items():
+                if f == 1.0 and sweep_dt == args.output_interval:
+                    r = runs[name]
+                else:
+                    r = _run(fmu, {**p, "backlash_sun": b, "backlash_ring": b}, args, sweep_dt,
+                             f"{name}, backlash x{f:g}")
+                m = M.compute_metrics(r, windows, backlash=b)
+                sep, imp = M.first_sun_impact(r["time"], r["delta_s1"], b)
+                sweep_rows.append({"factor": f, "backlash_um": b * 1e6, "shaper": p["shaper"],
+                                   "first_separation_s": sep, "first_impact_s": imp, **m})
+                if name == "conventional":
+                    conv_hist[b * 1e6] = r
+        keys = ["factor", "backlash_um", "shaper", "first_separation_s", "first_impact_s"] + list(M.CORE_KEYS)
+        with open(out / "backlash_sweep.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(keys)
+            for r in sweep_rows:
+                w.writerow(["" if r[k] is None else (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in keys])
+        figs.append(plots.backlash_sweep(sweep_rows, out))
+        figs.append(plots.backlash_time_histories(conv_hist, out))
+
+    print("\nwritten:")
+    for p in [out / "comparison.csv", out / "comparison.md", out / "comparison_vs_reference.csv"] + figs \
+            + ([] if args.no_sweeps else [out / "backlash_sweep.csv"]):
+        print(f"  {p}")
+    return 0

@@ -1,0 +1,106 @@
+"""The Table 3 comparison: ours (through the FMU) vs the paper [W21] (and vs the reference)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from .metrics import reduction_pct
+
+# [W21] Table 3 (simulation results) and Section 3 text (speed fluctuation, Fig. 24)
+PAPER = {
+    "jerk": (10.1, 4.50, 55.4),          # m/s3, "vehicle jerk of EV", Table 3
+    "arp_paper": (5.60, 3.60, 35.7),     # m/s2, RMS a_rp 0.20-0.22 s, Table 3
+    "speed": (2.0, 0.8, 60.0),           # km/h, "fluctuation amplitude of EV speed", text
+}
+
+# row key, label, metric key, unit, paper entry
+ROWS = [
+    ("jerk_raw", "Peak vehicle jerk, raw (0.20-0.50 s)", "jerk_peak_raw", "m/s3", "jerk"),
+    ("jerk_lp10", "Peak vehicle jerk, 10 Hz low-pass (0.20-0.50 s)", "jerk_peak_filt", "m/s3", "jerk"),
+    ("arp_paper", "RMS a_rp, planet mean (0.20-0.22 s)", "arp_rms_paper", "m/s2", "arp_paper"),
+    ("arp_long", "RMS a_rp, planet mean (0.20-0.50 s)", "arp_rms_long", "m/s2", None),
+    ("arp_planet", "RMS a_rp, per planet (0.20-0.50 s)", "arp_planet_rms_long", "m/s2", None),
+    ("speed", "Speed fluctuation p-p of v - v_ref (0.20-0.50 s)", "speed_fluct_kmh", "km/h", "speed"),
+]
+
+HEADER = ["metric", "unit", "conventional ours", "TS-RBM ours", "reduction ours [%]",
+          "conventional paper", "TS-RBM paper", "reduction paper [%]"]
+
+NOTES = [
+    "Reduction = (conventional - TS-RBM) / conventional; negative = TS-RBM worse.",
+    "Paper values: [W21] Table 3 (simulation): vehicle jerk 10.1 -> 4.50 m/s3 (55.4 %), "
+    "a_rp RMS 0.20-0.22 s 5.60 -> 3.60 m/s2 (35.7 %); speed fluctuation 2.0 -> 0.8 km/h (60 %) "
+    "from the text on Fig. 24. The paper gives one 'vehicle jerk' figure without a filter, so it "
+    "is listed against both the raw and the 10 Hz low-pass jerk.",
+    "TS-RBM = reference smooth cubic of the spec (section 7), dt = 0.09 s, f'(0) = 0, "
+    "f'(dt) = dT_reg/dt; Ec-BD, 80 km/h, t0 = 0.2 s, N = 4.",
+]
+
+
+def _fmt(x, unit=""):
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    if unit == "%":
+        return f"{x:+.1f}"
+    if abs(x) >= 100:
+        return f"{x:.1f}"
+    s = f"{x:#.3g}"
+    return s[:-1] if s.endswith(".") else s
+
+
+def table_rows(conv: dict, ts: dict) -> list[list]:
+    rows = []
+    for _key, label, mk, unit, pk in ROWS:
+        c, t = conv.get(mk), ts.get(mk)
+        red = reduction_pct(c, t) if c is not None and t is not None else None
+        pc, pt, pr = PAPER[pk] if pk else (None, None, None)
+        rows.append([label, unit, c, t, red, pc, pt, pr])
+    return rows
+
+
+def reference_rows(conv: dict, ts: dict, ref_json: dict, key: str) -> list[list]:
+    """ours vs the independent reference implementation (metrics.json -> ``key``)."""
+    rc = ref_json["profiles"]["conventional"][key]
+    rt = ref_json["profiles"]["tsrbm_dt090"][key]
+    out = []
+    for _key, label, mk, unit, _pk in ROWS:
+        dc = 100 * (conv[mk] / rc[mk] - 1) if rc.get(mk) else None
+        dt = 100 * (ts[mk] / rt[mk] - 1) if rt.get(mk) else None
+        out.append([label, unit, conv[mk], rc.get(mk), dc, ts[mk], rt.get(mk), dt])
+    return out
+
+
+REF_HEADER = ["metric", "unit", "conventional ours", "conventional reference", "deviation [%]",
+              "TS-RBM ours", "TS-RBM reference", "deviation [%]"]
+
+
+def format_text(header, rows) -> str:
+    cells = [[str(h) for h in header]]
+    for r in rows:
+        cells.append([r[0], r[1]] + [_fmt(x, "%" if "[%]" in header[i + 2] else "")
+                                     for i, x in enumerate(r[2:])])
+    widths = [max(len(c[i]) for c in cells) for i in range(len(header))]
+    lines = []
+    for k, c in enumerate(cells):
+        lines.append(" | ".join(s.ljust(w) if i < 2 else s.rjust(w) for i, (s, w) in enumerate(zip(c, widths))))
+        if k == 0:
+            lines.append("-+-".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def format_markdown(header, rows) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * (len(header) - 2)) + "|"]
+    for r in rows:
+        out.append("| " + " | ".join([r[0], r[1]] + [_fmt(x, "%" if "[%]" in header[i + 2] else "")
+                                                     for i, x in enumerate(r[2:])]) + " |")
+    return "\n".join(out)
+
+
+def write_csv(path: Path, header, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([("" if x is None else (f"{x:.6g}" if isinstance(x, float) else x)) for x in r])

@@ -1,0 +1,1696 @@
+//! # DOP853: explicit embedded Runge–Kutta 8(5,3) with dense output and event location
+//!
+//! This module implements Hairer's **DOP853** (Dormand–Prince 8(5,3); E. Hairer, S. P. Nørsett,
+//! G. Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., Sec. II.10, and the Fortran
+//! code `dop853.f`) with the standard coefficients (the same constants as Hairer's code and
+//! scipy's `dop853_coefficients.py`):
+//!
+//! * 12 stages per step, order 8 for the solution; FSAL (the derivative at the end of an
+//!   accepted step is the first stage of the next), so an accepted step costs **12** right-hand
+//!   side evaluations and a rejected one **11**;
+//! * embedded 5th- and 3rd-order error estimates combined into one error norm (below);
+//! * a 7th-order continuous extension (dense output) that needs **3 extra stages** per step.
+//!
+//! ## Why DOP853 here
+//!
+//! The gear-dynamics model has ≈ 10–20 states and mesh/shaft modes of 5–12 kHz that must be
+//! resolved over long runs at tight `rtol` (tolerance studies go down to 1e-12). An 8th-order
+//! method needs far fewer steps than a 4th/5th-order one at such tolerances. The stiffness ratio
+//! is moderate (the fastest mode also sets the accuracy-limited step), so an explicit method is
+//! cheaper than an implicit one (no Jacobians, no linear solves). The 7th-order dense output
+//! samples the solution on the fixed 1e-5 s metric grids without forcing the step size, and
+//! locates backlash contact changes (events). It is the same method as the independent
+//! reference implementation, which makes tolerance studies directly comparable.
+//!
+//! ## Error norm and step-size controller
+//!
+//! Error norm (identical in Hairer's `dop853.f` and scipy): with
+//! `sk_i = atol_i + rtol·max(|y_i|, |y_new,i|)`, `e5_i = Σ_j E5_j k_j,i`, `e3_i = Σ_j E3_j k_j,i`,
+//!
+//! ```text
+//! err = |h| · Σ(e5_i/sk_i)² / sqrt( n · (Σ(e5_i/sk_i)² + 0.01·Σ(e3_i/sk_i)²) )
+//! ```
+//!
+//! The step is accepted if `err ≤ 1`. The controller is **Hairer's own** (`dop853.f`, with the
+//! `facold`/`beta` stabilisation; the defaults are those of `dop853.f`, see [`ControllerParams`]):
+//! `fac11 = err^(1/8 − 0.2·beta)`, `fac = fac11 / facold^beta`,
+//! `fac = clamp(fac/safe, 1/fac_max, 1/fac_min)`, `h_new = h/fac`; on acceptance
+//! `facold = max(err, 1e-4)`, `h_new ≤ max_step`, and after a rejection within the same step
+//! `h_new ≤ h`; on rejection `h_new = h / min(1/fac_min, fac11/safe)`. The initial step (if
+//! `initial_step` is `None`) is Hairer's `hinit` estimate (one extra RHS evaluation).
+//!
+//! The last step of [`Dop853::integrate`] is shortened (Hairer's rule: if `t + 1.01·h ≥ t_end`
+//! then `h = t_end − t`) and `t` is set to `t_end` bit-exactly. The controller proposal is not
+//! degraded by this shortening (the pre-shortening step is remembered), so calling `integrate`
+//! on a fixed communication grid costs little.
+//!
+//! ## Non-finite values
+//!
+//! A trial step whose new state or end derivative is not finite is rejected and retried with a
+//! 4× smaller step; after [`MAX_NONFINITE_RETRIES`] consecutive failures (or when the step falls
+//! below `min_step` / the resolution of `t`) an error is returned. `*t` and `y` then hold the last
+//! accepted point; a partially advanced or NaN state is never written back.
+//!
+//! ## Event location (`locate_events = true` and `n_events() > 0`)
+//!
+//! `g` is kept at the current point. After a trial step that passes the error test, `g` is
+//! evaluated at the new point; an event function `g_k` has a root in the step if
+//! `g_old·g_new < 0` or `g_new == 0` with `g_old ≠ 0`. The earliest root over all such `k` is
+//! found by the Illinois variant of regula falsi on the dense output, to a bracket width of
+//! `max(1e-12·(1+|t|), 4 ulp(t))`. The trial step is then **discarded** (not counted as a
+//! rejection) and retaken with `h = t* − t_old`, where `t*` is the end of the final bracket on
+//! the *old* side, so that all stages of the retaken step lie on one side of the switching
+//! surface; integration then continues normally. Refinements:
+//!
+//! * a root within the tolerance of `t_old` is taken as "already crossed at `t_old`" (the step is
+//!   accepted as is; no infinite loop), one within the tolerance of `t_new` ends the step as is;
+//! * a trial step rejected by the error test whose `g` changed sign is usually rejected *because*
+//!   of the kink; it is retaken up to the linearly interpolated root instead of being shrunk by
+//!   the controller (this avoids the classic cascade of rejections in front of a discontinuity);
+//! * the step following an event starts with `min(h_trial, controller proposal of the trial)`,
+//!   where `h_trial` is the step that was retaken (not the possibly tiny retaken step);
+//! * **post-event derivative**: if a step ends at a root whose `g_k` has not yet changed sign
+//!   (the usual case, since the step ends on the old side), the right-hand side may be
+//!   discontinuous there (e.g. contact-only damping). The solver then probes the new side at
+//!   `y* + τ f(t*, y*)` with the smallest `τ = tol·8^m` that changes the sign of `g_k`. If the
+//!   derivative there differs from the FSAL derivative by an amount that matters for the next step
+//!   (more than 1e-3 of the error tolerance), it replaces the FSAL derivative as the first stage of
+//!   the next step (one extra RHS evaluation per such event). For a continuous right-hand side
+//!   (a kink only) nothing is replaced and FSAL stays exact.
+//! * every accepted step that ends at a located root is reported through
+//!   [`DenseStep::event`] and counted in [`SolverStats::events`]. When the first estimate (from
+//!   the interpolant of a step *across* the kink) falls short of the true root, a second, very
+//!   short step refines it; the last flagged step of such a cluster is the accurate one.
+//!
+//! Only sign changes between step endpoints are seen (an even number of crossings inside one
+//! step is missed); keep `max_step` below the shortest expected contact/flight duration.
+//!
+//! ## Cost of dense output
+//!
+//! The 3 extra stages of the 7th-order interpolant are computed **lazily**: only when
+//! [`DenseStep::eval`]/[`DenseStep::eval_component`] is called at a point strictly inside the
+//! step, or when an event has to be located, and then at most once per step (3 RHS evaluations,
+//! counted in [`SolverStats::rhs_evals`]). Evaluating at `t_old` or `t_new` returns the stored
+//! endpoint bit-exactly and costs nothing.
+//!
+//! ## Determinism and allocation
+//!
+//! No allocation happens inside [`Dop853::integrate`] (all work arrays are sized in
+//! [`Dop853::new`]; room for [`DEFAULT_EVENT_CAPACITY`] event functions is reserved, use
+//! [`Dop853::with_events`] for more). Results depend only on the inputs and the
+//! [`SolverState`]: the same inputs give the same bits, and
+//! [`Dop853::save_state`]/[`Dop853::restore_state`] reproduce a continuation bit-exactly.
+//! Only forward integration (`t_end ≥ t`) is supported.
+
+use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+
+/// The ODE dy/dt = f(t, y) to integrate.
+pub trait OdeSystem {
+    /// Dimension of the state vector.
+    fn dim(&self) -> usize;
+    /// Right-hand side: write f(t, y) into `dydt` (length `dim()`).
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]);
+    /// Number of event (switching) functions; 0 = none.
+    fn n_events(&self) -> usize {
+        0
+    }
+    /// Event functions g_k(t, y); a sign change of any g_k inside a step is an event (e.g. a
+    /// backlash contact change).
+    fn events(&self, _t: f64, _y: &[f64], _g: &mut [f64]) {}
+}
+
+/// Options of [`Dop853`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverOptions {
+    /// Relative tolerance (finite, > 0).
+    pub rtol: f64,
+    /// Absolute tolerance per component (finite, > 0), length == dim.
+    pub atol: Vec<f64>,
+    /// Hard upper bound on the step size (finite, > 0).
+    pub max_step: f64,
+    /// A controller step below this (while more than it remains to `t_end`) is an error
+    /// [`SolverError::StepTooSmall`] (finite, ≥ 0, ≤ `max_step`).
+    pub min_step: f64,
+    /// First step; `None` → Hairer's automatic initial step estimate.
+    pub initial_step: Option<f64>,
+    /// Maximum number of step attempts (accepted, rejected or discarded) per `integrate` call.
+    pub max_steps_per_call: u64,
+    /// Locate sign changes of [`OdeSystem::events`] and end steps exactly at the roots.
+    pub locate_events: bool,
+}
+
+impl SolverOptions {
+    /// Options with scalar tolerances, no step bounds (`max_step = f64::MAX`, `min_step = 0`),
+    /// automatic initial step, 10⁹ steps per call and event location off.
+    pub fn with_tolerances(dim: usize, rtol: f64, atol: f64) -> Self {
+        SolverOptions {
+            rtol,
+            atol: vec![atol; dim],
+            max_step: f64::MAX,
+            min_step: 0.0,
+            initial_step: None,
+            max_steps_per_call: 1_000_000_000,
+            locate_events: false,
+        }
+    }
+
+    /// Check the options for a system of dimension `dim`.
+    pub fn validate(&self, dim: usize) -> Result<(), SolverError> {
+        let bad = |m: String| Err(SolverError::InvalidOptions(m));
+        if dim == 0 {
+            return bad("dimension must be at least 1".into());
+        }
+        check_rtol(self.rtol)?;
+        if self.atol.len() != dim {
+            return bad(format!(
+                "atol has {} entries, the system has dimension {dim}",
+                self.atol.len()
+            ));
+        }
+        if let Some((i, a)) = self
+            .atol
+            .iter()
+            .enumerate()
+            .find(|(_, a)| !(a.is_finite() && **a > 0.0))
+        {
+            return bad(format!("atol[{i}] = {a} must be finite and > 0"));
+        }
+        if !(self.max_step.is_finite() && self.max_step > 0.0) {
+            return bad(format!(
+                "max_step = {} must be finite and > 0",
+                self.max_step
+            ));
+        }
+        if !(self.min_step.is_finite() && self.min_step >= 0.0 && self.min_step <= self.max_step) {
+            return bad(format!(
+                "min_step = {} must be finite, >= 0 and <= max_step = {}",
+                self.min_step, self.max_step
+            ));
+        }
+        if let Some(h0) = self.initial_step {
+            if !(h0.is_finite() && h0 > 0.0) {
+                return bad(format!("initial_step = {h0} must be finite and > 0"));
+            }
+        }
+        if self.max_steps_per_call == 0 {
+            return bad("max_steps_per_call must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+fn check_rtol(rtol: f64) -> Result<(), SolverError> {
+    if rtol.is_finite() && rtol > 0.0 {
+        Ok(())
+    } else {
+        Err(SolverError::InvalidOptions(format!(
+            "rtol = {rtol} must be finite and > 0"
+        )))
+    }
+}
+
+/// Parameters of Hairer's step-size controller (defaults = those of `dop853.f`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControllerParams {
+    /// Safety factor `safe` (0 < safe < 1), default 0.9.
+    pub safe: f64,
+    /// Smallest ratio h_new/h_old, Hairer's `fac1` (0 < fac_min ≤ 1), default 0.333.
+    pub fac_min: f64,
+    /// Largest ratio h_new/h_old, Hairer's `fac2` (≥ 1), default 6.0.
+    pub fac_max: f64,
+    /// Lund stabilisation exponent `beta` (0 ≤ beta ≤ 0.2), default 0.0 (Hairer's DOP853
+    /// default; 0.04 is the DOPRI5 default and damps step-size oscillation).
+    pub beta: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        ControllerParams {
+            safe: 0.9,
+            fac_min: 0.333,
+            fac_max: 6.0,
+            beta: 0.0,
+        }
+    }
+}
+
+impl ControllerParams {
+    fn validate(&self) -> Result<(), SolverError> {
+        let ok = self.safe > 0.0
+            && self.safe < 1.0
+            && self.fac_min > 0.0
+            && self.fac_min <= 1.0
+            && self.fac_max >= 1.0
+            && self.fac_max.is_finite()
+            && self.beta >= 0.0
+            && self.beta <= 0.2;
+        if ok {
+            Ok(())
+        } else {
+            Err(SolverError::InvalidOptions(format!(
+                "invalid controller parameters {self:?} (need 0<safe<1, 0<fac_min<=1, \
+                 1<=fac_max<inf, 0<=beta<=0.2)"
+            )))
+        }
+    }
+}
+
+/// Counters (cumulative over all `integrate` calls; not changed by [`Dop853::reset`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SolverStats {
+    /// Right-hand side evaluations (including the initial-step estimate and dense output).
+    pub rhs_evals: u64,
+    /// Accepted steps.
+    pub accepted: u64,
+    /// Rejected steps (error test failed or non-finite values); event retakes are not counted.
+    pub rejected: u64,
+    /// Accepted steps that end at a located event root.
+    pub events: u64,
+}
+
+/// Everything besides (t, y) that influences future steps (so that save/restore reproduces bits
+/// exactly).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolverState {
+    /// Proposed next step (0 = not yet known: estimate at the next `integrate` call).
+    pub h: f64,
+    /// Counters.
+    pub stats: SolverStats,
+    /// Controller memory `facold` (Hairer).
+    pub facold: f64,
+    /// Whether `fsal_f` is the derivative to use at (`fsal_t`, `fsal_y`).
+    pub fsal_valid: bool,
+    /// Time of the FSAL point.
+    pub fsal_t: f64,
+    /// State at the FSAL point (the derivative is reused only for exactly this t and y).
+    pub fsal_y: Vec<f64>,
+    /// Derivative used as the first stage of the next step.
+    pub fsal_f: Vec<f64>,
+    /// Event function values at the FSAL point (empty when not valid).
+    pub g: Vec<f64>,
+}
+
+/// Errors of [`Dop853`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// The step size needed by the error control fell below `min_step` or the resolution of t.
+    #[error("step size too small at t = {t}: h = {h} (below min_step or the resolution of t)")]
+    StepTooSmall {
+        /// Time of the last accepted point.
+        t: f64,
+        /// The step size that was refused.
+        h: f64,
+    },
+    /// A state or derivative component became NaN/infinite and smaller steps did not help.
+    #[error("non-finite state or derivative (component {component}) in the step from t = {t}")]
+    NonFinite {
+        /// Time of the last accepted point.
+        t: f64,
+        /// First offending component.
+        component: usize,
+    },
+    /// `max_steps_per_call` step attempts were made without reaching `t_end`.
+    #[error("too many steps in one integrate call; stopped at t = {t}")]
+    TooManySteps {
+        /// Time of the last accepted point.
+        t: f64,
+    },
+    /// Invalid options or controller parameters.
+    #[error("invalid solver options: {0}")]
+    InvalidOptions(String),
+    /// The system or state dimension differs from the solver's.
+    #[error("dimension mismatch: the solver was built for dimension {expected}, got {got}")]
+    DimensionMismatch {
+        /// Dimension given to [`Dop853::new`].
+        expected: usize,
+        /// Offending dimension.
+        got: usize,
+    },
+    /// `t` or `t_end` not finite, or `t_end < t` (only forward integration is supported).
+    #[error("invalid time interval: t = {t}, t_end = {t_end} (need finite t <= t_end)")]
+    InvalidTime {
+        /// Start time.
+        t: f64,
+        /// End time.
+        t_end: f64,
+    },
+    /// A [`SolverState`] that does not fit this solver.
+    #[error("invalid solver state: {0}")]
+    InvalidState(String),
+}
+
+/// Consecutive non-finite trial steps tolerated (each with a 4× smaller step) before
+/// [`SolverError::NonFinite`] is returned.
+pub const MAX_NONFINITE_RETRIES: u32 = 8;
+
+/// Number of event functions for which [`Dop853::new`] reserves room.
+pub const DEFAULT_EVENT_CAPACITY: usize = 64;
+
+/// Illinois iterations per event function (the bracket usually converges in < 15).
+const MAX_ROOT_ITER: usize = 100;
+
+// ------------------------------------------------------------------------------------------
+// DOP853 coefficients (Hairer & Wanner; identical to dop853.f / scipy dop853_coefficients.py).
+// Stages are numbered 0..=15: 0..=11 the 12 stages of the method, 12 = f(t+h, y_new) (FSAL),
+// 13..=15 the extra stages of the dense output.
+// ------------------------------------------------------------------------------------------
+
+type Row = &'static [(usize, f64)];
+
+#[allow(clippy::excessive_precision)]
+const C: [f64; 16] = [
+    0.0,
+    0.526001519587677318785587544488e-01,
+    0.789002279381515978178381316732e-01,
+    0.118350341907227396726757197510,
+    0.281649658092772603273242802490,
+    0.333333333333333333333333333333,
+    0.25,
+    0.307692307692307692307692307692,
+    0.651282051282051282051282051282,
+    0.6,
+    0.857142857142857142857142857142,
+    1.0,
+    1.0,
+    0.1,
+    0.2,
+    0.777777777777777777777777777778,
+];
+
+/// Sparse rows of the Butcher matrix (stage s uses A[s]); A[12] is the weight vector b.
+#[allow(clippy::excessive_precision)]
+const A: [Row; 16] = [
+    &[],
+    &[(0, 5.26001519587677318785587544488e-2)],
+    &[
+        (0, 1.97250569845378994544595329183e-2),
+        (1, 5.91751709536136983633785987549e-2),
+    ],
+    &[
+        (0, 2.95875854768068491816892993775e-2),
+        (2, 8.87627564304205475450678981324e-2),
+    ],
+    &[
+        (0, 2.41365134159266685502369798665e-1),
+        (2, -8.84549479328286085344864962717e-1),
+        (3, 9.24834003261792003115737966543e-1),
+    ],
+    &[
+        (0, 3.7037037037037037037037037037e-2),
+        (3, 1.70828608729473871279604482173e-1),
+        (4, 1.25467687566822425016691814123e-1),
+    ],
+    &[
+        (0, 3.7109375e-2),
+        (3, 1.70252211019544039314978060272e-1),
+        (4, 6.02165389804559606850219397283e-2),
+        (5, -1.7578125e-2),
+    ],
+    &[
+        (0, 3.70920001185047927108779319836e-2),
+        (3, 1.70383925712239993810214054705e-1),
+        (4, 1.07262030446373284651809199168e-1),
+        (5, -1.53194377486244017527936158236e-2),
+        (6, 8.27378916381402288758473766002e-3),
+    ],
+    &[
+        (0, 6.24110958716075717114429577812e-1),
+        (3, -3.36089262944694129406857109825),
+        (4, -8.68219346841726006818189891453e-1),
+        (5, 2.75920996994467083049415600797e1),
+        (6, 2.01540675504778934086186788979e1),
+        (7, -4.34898841810699588477366255144e1),
+    ],
+    &[
+        (0, 4.77662536438264365890433908527e-1),
+        (3, -2.48811461997166764192642586468),
+        (4, -5.90290826836842996371446475743e-1),
+        (5, 2.12300514481811942347288949897e1),
+        (6, 1.52792336328824235832596922938e1),
+        (7, -3.32882109689848629194453265587e1),
+        (8, -2.03312017085086261358222928593e-2),
+    ],
+    &[
+        (0, -9.3714243008598732571704021658e-1),
+        (3, 5.18637242884406370830023853209),
+        (4, 1.09143734899672957818500254654),
+        (5, -8.14978701074692612513997267357),
+        (6, -1.85200656599969598641566180701e1),
+        (7, 2.27394870993505042818970056734e1),
+        (8, 2.49360555267965238987089396762),
+        (9, -3.0467644718982195003823669022),
+    ],
+    &[
+        (0, 2.27331014751653820792359768449),
+        (3, -1.05344954667372501984066689879e1),
+        (4, -2.00087205822486249909675718444),
+        (5, -1.79589318631187989172765950534e1),
+        (6, 2.79488845294199600508499808837e1),
+        (7, -2.85899827713502369474065508674),
+        (8, -8.87285693353062954433549289258),
+        (9, 1.23605671757943030647266201528e1),
+        (10, 6.43392746015763530355970484046e-1),
+    ],
+    &[
+        (0, B[0]),
+        (5, B[1]),
+        (6, B[2]),
+        (7, B[3]),
+        (8, B[4]),
+        (9, B[5]),
+        (10, B[6]),
+        (11, B[7]),
+    ],
+    &[
+        (0, 5.61675022830479523392909219681e-2),
+        (6, 2.53500210216624811088794765333e-1),
+        (7, -2.46239037470802489917441475441e-1),
+        (8, -1.24191423263816360469010140626e-1),
+        (9, 1.5329179827876569731206322685e-1),
+        (10, 8.20105229563468988491666602057e-3),
+        (11, 7.56789766054569976138603589584e-3),
+        (12, -8.298e-3),
+    ],
+    &[
+        (0, 3.18346481635021405060768473261e-2),
+        (5, 2.83009096723667755288322961402e-2),
+        (6, 5.35419883074385676223797384372e-2),
+        (7, -5.49237485713909884646569340306e-2),
+        (10, -1.08347328697249322858509316994e-4),
+        (11, 3.82571090835658412954920192323e-4),
+        (12, -3.40465008687404560802977114492e-4),
+        (13, 1.41312443674632500278074618366e-1),
+    ],
+    &[
+        (0, -4.28896301583791923408573538692e-1),
+        (5, -4.69762141536116384314449447206),
+        (6, 7.68342119606259904184240953878),
+        (7, 4.06898981839711007970213554331),
+        (8, 3.56727187455281109270669543021e-1),
+        (12, -1.39902416515901462129418009734e-3),
+        (13, 2.9475147891527723389556272149),
+        (14, -9.15095847217987001081870187138),
+    ],
+];
+
+/// Weights b of stages 0, 5, 6, 7, 8, 9, 10, 11 (all others are zero).
+#[allow(clippy::excessive_precision)]
+const B: [f64; 8] = [
+    5.42937341165687622380535766363e-2,
+    4.45031289275240888144113950566,
+    1.89151789931450038304281599044,
+    -5.8012039600105847814672114227,
+    3.1116436695781989440891606237e-1,
+    -1.52160949662516078556178806805e-1,
+    2.01365400804030348374776537501e-1,
+    4.47106157277725905176885569043e-2,
+];
+
+/// Weights of the 3rd-order embedded formula (Hairer's bhh1..3, stages 0, 8, 11).
+#[allow(clippy::excessive_precision)]
+const BHH: [f64; 3] = [
+    0.244094488188976377952755905512,
+    0.733846688281611857341361741547,
+    0.220588235294117647058823529412e-1,
+];
+
+/// 5th-order error coefficients for stages 0, 5, .., 11.
+#[allow(clippy::excessive_precision)]
+const E5: [f64; 8] = [
+    0.1312004499419488073250102996e-1,
+    -0.1225156446376204440720569753e1,
+    -0.4957589496572501915214079952,
+    0.1664377182454986536961530415e1,
+    -0.3503288487499736816886487290,
+    0.3341791187130174790297318841,
+    0.8192320648511571246570742613e-1,
+    -0.2235530786388629525884427845e-1,
+];
+
+/// 3rd-order error coefficients (b − bhh) for stages 0, 5, .., 11.
+const E3: [f64; 8] = [
+    B[0] - BHH[0],
+    B[1],
+    B[2],
+    B[3],
+    B[4] - BHH[1],
+    B[5],
+    B[6],
+    B[7] - BHH[2],
+];
+
+/// Dense-output coefficient rows d4..d7 (stages 0, 5..=15).
+#[allow(clippy::excessive_precision)]
+const D: [Row; 4] = [
+    &[
+        (0, -0.84289382761090128651353491142e1),
+        (5, 0.56671495351937776962531783590),
+        (6, -0.30689499459498916912797304727e1),
+        (7, 0.23846676565120698287728149680e1),
+        (8, 0.21170345824450282767155149946e1),
+        (9, -0.87139158377797299206789907490),
+        (10, 0.22404374302607882758541771650e1),
+        (11, 0.63157877876946881815570249290),
+        (12, -0.88990336451333310820698117400e-1),
+        (13, 0.18148505520854727256656404962e2),
+        (14, -0.91946323924783554000451984436e1),
+        (15, -0.44360363875948939664310572000e1),
+    ],
+    &[
+        (0, 0.10427508642579134603413151009e2),
+        (5, 0.24228349177525818288430175319e3),
+        (6, 0.16520045171727028198505394887e3),
+        (7, -0.37454675472269020279518312152e3),
+        (8, -0.22113666853125306036270938578e2),
+        (9, 0.77334326684722638389603898808e1),
+        (10, -0.30674084731089398182061213626e2),
+        (11, -0.93321305264302278729567221706e1),
+        (12, 0.15697238121770843886131091075e2),
+        (13, -0.31139403219565177677282850411e2),
+        (14, -0.93529243588444783865713862664e1),
+        (15, 0.35816841486394083752465898540e2),
+    ],
+    &[
+        (0, 0.19985053242002433820987653617e2),
+        (5, -0.38703730874935176555105901742e3),
+        (6, -0.18917813819516756882830838328e3),
+        (7, 0.52780815920542364900561016686e3),
+        (8, -0.11573902539959630126141871134e2),
+        (9, 0.68812326946963000169666922661e1),
+        (10, -0.10006050966910838403183860980e1),
+        (11, 0.77771377980534432092869265740),
+        (12, -0.27782057523535084065932004339e1),
+        (13, -0.60196695231264120758267380846e2),
+        (14, 0.84320405506677161018159903784e2),
+        (15, 0.11992291136182789328035130030e2),
+    ],
+    &[
+        (0, -0.25693933462703749003312586129e2),
+        (5, -0.15418974869023643374053993627e3),
+        (6, -0.23152937917604549567536039109e3),
+        (7, 0.35763911791061412378285349910e3),
+        (8, 0.93405324183624310003907691704e2),
+        (9, -0.37458323136451633156875139351e2),
+        (10, 0.10409964950896230045147246184e3),
+        (11, 0.29840293426660503123344363579e2),
+        (12, -0.43533456590011143754432175058e2),
+        (13, 0.96324553959188282948394950600e2),
+        (14, -0.39177261675615439165231486172e2),
+        (15, -0.14972683625798562581422125276e3),
+    ],
+];
+
+// ------------------------------------------------------------------------------------------
+// small vector helpers (iterator based: no bounds checks in the loops)
+// ------------------------------------------------------------------------------------------
+
+/// `acc += a·x`.
+#[inline(always)]
+fn axpy(acc: &mut [f64], a: f64, x: &[f64]) {
+    for (s, &xi) in acc.iter_mut().zip(x) {
+        *s += a * xi;
+    }
+}
+
+/// `out = y + h·out`.
+#[inline(always)]
+fn finish_stage(out: &mut [f64], y: &[f64], h: f64) {
+    for (o, &yi) in out.iter_mut().zip(y) {
+        *o = yi + h * *o;
+    }
+}
+
+/// 0 when all entries are finite, NaN otherwise (branch-free, vectorisable).
+#[inline(always)]
+fn finite_probe(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |s, &x| s + x * 0.0)
+}
+
+#[inline]
+fn all_finite(v: &[f64]) -> bool {
+    finite_probe(v) == 0.0
+}
+
+fn first_nonfinite(v: &[f64]) -> Option<usize> {
+    v.iter().position(|x| !x.is_finite())
+}
+
+fn bits_eq(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// Event time tolerance: max(1e-12·(1+|t|), 4 ulp(t)).
+#[inline]
+fn event_tol(t: f64) -> f64 {
+    (1e-12 * (1.0 + t.abs())).max(4.0 * f64::EPSILON * t.abs())
+}
+
+/// g_k has a root between an old value `go` and a new value `gn` (strict sign change, or a
+/// new exact zero from a nonzero value).
+#[inline]
+fn crosses(go: f64, gn: f64) -> bool {
+    go * gn < 0.0 || (gn == 0.0 && go != 0.0)
+}
+
+// ------------------------------------------------------------------------------------------
+// dense output
+// ------------------------------------------------------------------------------------------
+
+/// Lazily computed part of the dense output of one step.
+#[derive(Clone, Debug)]
+struct LazyDense {
+    /// Whether `cont` belongs to the current step.
+    valid: bool,
+    /// Extra stages 13, 14, 15.
+    kx: [Vec<f64>; 3],
+    /// Interpolation coefficients (Hairer's rcont2..rcont8).
+    cont: [Vec<f64>; 7],
+    /// Stage argument scratch.
+    ytmp: Vec<f64>,
+    /// RHS evaluations made since the last collection.
+    rhs_evals: u64,
+}
+
+impl LazyDense {
+    fn new(n: usize) -> Self {
+        LazyDense {
+            valid: false,
+            kx: std::array::from_fn(|_| vec![0.0; n]),
+            cont: std::array::from_fn(|_| vec![0.0; n]),
+            ytmp: vec![0.0; n],
+            rhs_evals: 0,
+        }
+    }
+}
+
+/// Type-erased right-hand side used by the lazily computed dense-output stages.
+type RhsDyn<'a> = dyn Fn(f64, &[f64], &mut [f64]) + 'a;
+
+/// Dense output of the last accepted step, valid for t in [t_old, t_old + h].
+///
+/// The 7th-order interpolant needs 3 extra RHS evaluations, made on the first call of
+/// [`eval`](Self::eval) / [`eval_component`](Self::eval_component) at a point strictly inside
+/// the step (at most once per step); `t_old` and `t_new` return the stored endpoints bit-exactly.
+pub struct DenseStep<'a> {
+    t_old: f64,
+    t_new: f64,
+    h: f64,
+    y_old: &'a [f64],
+    y_new: &'a [f64],
+    k: &'a [Vec<f64>; 13],
+    lazy: &'a RefCell<LazyDense>,
+    rhs: &'a RhsDyn<'a>,
+    event: Option<usize>,
+}
+
+impl<'a> DenseStep<'a> {
+    /// Start of the step.
+    pub fn t_old(&self) -> f64 {
+        self.t_old
+    }
+    /// End of the step (bit-exactly `t_end` for the last step of an `integrate` call).
+    pub fn t_new(&self) -> f64 {
+        self.t_new
+    }
+    /// Step size used by the method (t_new − t_old up to rounding).
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+    /// State at `t_old`.
+    pub fn y_old(&self) -> &[f64] {
+        self.y_old
+    }
+    /// State at `t_new` (the new solver state).
+    pub fn y_new(&self) -> &[f64] {
+        self.y_new
+    }
+    /// Derivative at `t_old` (first stage of the step).
+    pub fn f_old(&self) -> &[f64] {
+        &self.k[0]
+    }
+    /// Derivative f(t_new, y_new) (left limit at an event).
+    pub fn f_new(&self) -> &[f64] {
+        &self.k[12]
+    }
+    /// `Some(k)` if the step ends at a located root of event function `k`.
+    pub fn event(&self) -> Option<usize> {
+        self.event
+    }
+
+    /// Compute the extra stages and interpolation coefficients (once per step).
+    fn ensure(&self) {
+        if self.lazy.borrow().valid {
+            return;
+        }
+        let mut guard = self.lazy.borrow_mut();
+        let LazyDense {
+            valid,
+            kx,
+            cont,
+            ytmp,
+            rhs_evals,
+        } = &mut *guard;
+        let h = self.h;
+        for s in 13..16 {
+            let (done, rest) = kx.split_at_mut(s - 13);
+            ytmp.fill(0.0);
+            for &(j, a) in A[s] {
+                let kj: &[f64] = if j < 13 { &self.k[j] } else { &done[j - 13] };
+                axpy(ytmp, a, kj);
+            }
+            finish_stage(ytmp, self.y_old, h);
+            (self.rhs)(self.t_old + C[s] * h, ytmp, &mut rest[0]);
+        }
+        *rhs_evals += 3;
+        let [c0, c1, c2, c3, c4, c5, c6] = cont;
+        {
+            let it = c0
+                .iter_mut()
+                .zip(c1.iter_mut())
+                .zip(c2.iter_mut())
+                .zip(self.y_old.iter().zip(self.y_new))
+                .zip(self.k[0].iter().zip(&self.k[12]));
+            for ((((r0, r1), r2), (&yo, &yn)), (&f0, &f1)) in it {
+                let ydiff = yn - yo;
+                let bspl = h * f0 - ydiff;
+                *r0 = ydiff;
+                *r1 = bspl;
+                *r2 = ydiff - h * f1 - bspl;
+            }
+        }
+        for (row, c) in D.iter().zip([c3, c4, c5, c6]) {
+            c.fill(0.0);
+            for &(j, d) in *row {
+                let kj: &[f64] = if j < 13 { &self.k[j] } else { &kx[j - 13] };
+                axpy(c, d, kj);
+            }
+            for v in c.iter_mut() {
+                *v *= h;
+            }
+        }
+        *valid = true;
+    }
+
+    /// All components of the 7th-order interpolant at `t` (extrapolates outside the step).
+    /// `out.len()` must equal the dimension.
+    pub fn eval(&self, t: f64, out: &mut [f64]) {
+        assert_eq!(out.len(), self.y_old.len(), "DenseStep::eval: wrong length");
+        if t == self.t_new {
+            out.copy_from_slice(self.y_new);
+            return;
+        }
+        if t == self.t_old {
+            out.copy_from_slice(self.y_old);
+            return;
+        }
+        self.ensure();
+        let lz = self.lazy.borrow();
+        let s = (t - self.t_old) / self.h;
+        let s1 = 1.0 - s;
+        let [c0, c1, c2, c3, c4, c5, c6] = &lz.cont;
+        let it = out
+            .iter_mut()
+            .zip(self.y_old)
+            .zip(c0.iter().zip(c1))
+            .zip(c2.iter().zip(c3))
+            .zip(c4.iter().zip(c5))
+            .zip(c6);
+        for (((((o, &yo), (&r0, &r1)), (&r2, &r3)), (&r4, &r5)), &r6) in it {
+            let par = r4 + s * (r5 + s1 * r6);
+            *o = yo + s * (r0 + s1 * (r1 + s * (r2 + s1 * (r3 + s * par))));
+        }
+    }
+
+    /// Component `i` of the interpolant at `t`.
+    pub fn eval_component(&self, i: usize, t: f64) -> f64 {
+        if t == self.t_new {
+            return self.y_new[i];
+        }
+        if t == self.t_old {
+            return self.y_old[i];
+        }
+        self.ensure();
+        let lz = self.lazy.borrow();
+        let s = (t - self.t_old) / self.h;
+        let s1 = 1.0 - s;
+        let c = &lz.cont;
+        let par = c[4][i] + s * (c[5][i] + s1 * c[6][i]);
+        self.y_old[i] + s * (c[0][i] + s1 * (c[1][i] + s * (c[2][i] + s1 * (c[3][i] + s * par))))
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// event location
+// ------------------------------------------------------------------------------------------
+
+enum EventScan {
+    /// No root in (t_old, t_new].
+    None,
+    /// The earliest root is within the tolerance of t_new: keep the step.
+    AtEnd(usize),
+    /// Earliest root strictly inside: retake the step up to `t`.
+    Root { t: f64, k: usize },
+}
+
+/// Earliest root over all event functions with a sign change in the step, by Illinois on the
+/// dense output. `g_best` receives g at the upper end of the best bracket.
+#[allow(clippy::too_many_arguments)]
+fn scan_events<S: OdeSystem>(
+    sys: &S,
+    dense: &DenseStep,
+    g_old: &[f64],
+    g_new: &[f64],
+    g_work: &mut [f64],
+    g_best: &mut [f64],
+    g_probe: &mut [f64],
+    ybuf: &mut [f64],
+) -> EventScan {
+    let t0 = dense.t_old;
+    let t1 = dense.t_new;
+    let tol = event_tol(t1);
+    // (root estimate on the old side, upper bracket end) of the best candidate
+    let mut best: Option<(usize, f64, f64)> = None;
+    let mut best_b = t1;
+    g_best.copy_from_slice(g_new);
+    for k in 0..g_old.len() {
+        let go = g_old[k];
+        if !crosses(go, g_best[k]) {
+            continue;
+        }
+        if g_best[k] == 0.0 {
+            // exact root at the current upper end
+            if best.is_none() {
+                best = Some((k, best_b, best_b));
+            }
+            continue;
+        }
+        // Illinois on [t0, best_b]
+        g_work.copy_from_slice(g_best);
+        let (mut a, mut ga) = (t0, go);
+        let (mut b, mut gb) = (best_b, g_best[k]);
+        let mut side = 0i8;
+        for _ in 0..MAX_ROOT_ITER {
+            if b - a <= tol {
+                break;
+            }
+            let mut tm = b - gb * (b - a) / (gb - ga);
+            if !(tm > a && tm < b) {
+                tm = 0.5 * (a + b);
+            }
+            dense.eval(tm, ybuf);
+            sys.events(tm, ybuf, g_probe);
+            let gm = g_probe[k];
+            if gm == 0.0 {
+                a = tm;
+                b = tm;
+                g_work.copy_from_slice(g_probe);
+                break;
+            }
+            if gm * go > 0.0 {
+                a = tm;
+                ga = gm;
+                if side == -1 {
+                    gb *= 0.5;
+                }
+                side = -1;
+            } else if gm * go < 0.0 {
+                b = tm;
+                gb = gm;
+                g_work.copy_from_slice(g_probe);
+                if side == 1 {
+                    ga *= 0.5;
+                }
+                side = 1;
+            } else {
+                // NaN from the event function: stop refining
+                break;
+            }
+        }
+        if b <= t0 + tol {
+            // crossed (within tolerance) at t_old already: not an event of this step
+            continue;
+        }
+        if best.is_none() || b < best_b {
+            best = Some((k, a, b));
+            best_b = b;
+            g_best.copy_from_slice(g_work);
+        }
+    }
+    match best {
+        None => EventScan::None,
+        Some((k, a, _)) => {
+            if a >= t1 - tol {
+                EventScan::AtEnd(k)
+            } else {
+                EventScan::Root { t: a.max(t0), k }
+            }
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// the integrator
+// ------------------------------------------------------------------------------------------
+
+/// DOP853 integrator with all work arrays (see the module documentation).
+pub struct Dop853 {
+    n: usize,
+    opts: SolverOptions,
+    ctrl: ControllerParams,
+    /// Proposed next step (0 = unknown).
+    h: f64,
+    facold: f64,
+    stats: SolverStats,
+    /// Whether k[0] = f(t_cur, yold) may be reused.
+    fsal_valid: bool,
+    /// Whether g_old belongs to (t_cur, yold).
+    g_valid: bool,
+    t_cur: f64,
+    /// Stages 0..=11 and f_new (12).
+    k: [Vec<f64>; 13],
+    /// Current point (step start).
+    yold: Vec<f64>,
+    /// Trial end point.
+    ynew: Vec<f64>,
+    /// Stage argument.
+    ytmp: Vec<f64>,
+    /// Post-event derivative candidate.
+    fpost: Vec<f64>,
+    /// Dense-output evaluation buffer for root finding.
+    ydense: Vec<f64>,
+    lazy: RefCell<LazyDense>,
+    g_old: Vec<f64>,
+    g_new: Vec<f64>,
+    g_work: Vec<f64>,
+    g_best: Vec<f64>,
+    g_probe: Vec<f64>,
+}
+
+impl std::fmt::Debug for Dop853 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dop853")
+            .field("dim", &self.n)
+            .field("opts", &self.opts)
+            .field("ctrl", &self.ctrl)
+            .field("h", &self.h)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Dop853 {
+    /// New solver for dimension `dim`; validates the options (see [`SolverOptions::validate`]).
+    /// Room for [`DEFAULT_EVENT_CAPACITY`] event functions is reserved.
+    pub fn new(dim: usize, opts: SolverOptions) -> Result<Self, SolverError> {
+        Self::with_events(dim, DEFAULT_EVENT_CAPACITY, opts)
+    }
+
+    /// Like [`new`](Self::new), reserving room for `n_events` event functions (an `integrate`
+    /// call with more event functions allocates once).
+    pub fn with_events(
+        dim: usize,
+        n_events: usize,
+        opts: SolverOptions,
+    ) -> Result<Self, SolverError> {
+        opts.validate(dim)?;
+        let v = || vec![0.0; dim];
+        let g = || Vec::with_capacity(n_events);
+        Ok(Dop853 {
+            n: dim,
+            opts,
+            ctrl: ControllerParams::default(),
+            h: 0.0,
+            facold: 1e-4,
+            stats: SolverStats::default(),
+            fsal_valid: false,
+            g_valid: false,
+            t_cur: 0.0,
+            k: std::array::from_fn(|_| v()),
+            yold: v(),
+            ynew: v(),
+            ytmp: v(),
+            fpost: v(),
+            ydense: v(),
+            lazy: RefCell::new(LazyDense::new(dim)),
+            g_old: g(),
+            g_new: g(),
+            g_work: g(),
+            g_best: g(),
+            g_probe: g(),
+        })
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SolverOptions {
+        &self.opts
+    }
+
+    /// Change the relative tolerance (the step-size history is kept).
+    pub fn set_rtol(&mut self, rtol: f64) -> Result<(), SolverError> {
+        check_rtol(rtol)?;
+        self.opts.rtol = rtol;
+        Ok(())
+    }
+
+    /// Controller parameters.
+    pub fn controller(&self) -> &ControllerParams {
+        &self.ctrl
+    }
+
+    /// Replace the controller parameters (validated).
+    pub fn set_controller(&mut self, c: ControllerParams) -> Result<(), SolverError> {
+        c.validate()?;
+        self.ctrl = c;
+        Ok(())
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+
+    /// Zero the counters.
+    pub fn reset_stats(&mut self) {
+        self.stats = SolverStats::default();
+    }
+
+    /// Proposed size of the next step (0 before the first step or after [`reset`](Self::reset)).
+    pub fn next_step(&self) -> f64 {
+        self.h
+    }
+
+    /// Forget step-size history and the FSAL derivative (call after a discontinuity in f, e.g.
+    /// a torque step at a known time). The counters are kept.
+    pub fn reset(&mut self) {
+        self.h = 0.0;
+        self.facold = 1e-4;
+        self.fsal_valid = false;
+        self.g_valid = false;
+        self.lazy.get_mut().valid = false;
+    }
+
+    /// Snapshot of everything besides (t, y) that influences future steps.
+    pub fn save_state(&self) -> SolverState {
+        SolverState {
+            h: self.h,
+            stats: self.stats.clone(),
+            facold: self.facold,
+            fsal_valid: self.fsal_valid,
+            fsal_t: self.t_cur,
+            fsal_y: if self.fsal_valid {
+                self.yold.clone()
+            } else {
+                Vec::new()
+            },
+            fsal_f: if self.fsal_valid {
+                self.k[0].clone()
+            } else {
+                Vec::new()
+            },
+            g: if self.fsal_valid && self.g_valid {
+                self.g_old.clone()
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    /// Restore a snapshot taken by [`save_state`](Self::save_state) (of this or an identically
+    /// configured solver). Calling `integrate` with the same (t, y) as at the snapshot then
+    /// reproduces the original continuation bit-exactly.
+    pub fn restore_state(&mut self, s: &SolverState) -> Result<(), SolverError> {
+        let bad = |m: String| Err(SolverError::InvalidState(m));
+        if !(s.h.is_finite() && s.h >= 0.0) {
+            return bad(format!("h = {} must be finite and >= 0", s.h));
+        }
+        if !(s.facold.is_finite() && s.facold > 0.0) {
+            return bad(format!("facold = {} must be finite and > 0", s.facold));
+        }
+        if s.fsal_valid {
+            if s.fsal_y.len() != self.n || s.fsal_f.len() != self.n {
+                return bad(format!(
+                    "FSAL vectors have lengths {}/{}, dimension is {}",
+                    s.fsal_y.len(),
+                    s.fsal_f.len(),
+                    self.n
+                ));
+            }
+            if !s.fsal_t.is_finite() || !all_finite(&s.fsal_y) || !all_finite(&s.fsal_f) {
+                return bad("non-finite FSAL data".into());
+            }
+        }
+        self.h = s.h;
+        self.facold = s.facold;
+        self.stats = s.stats.clone();
+        self.fsal_valid = s.fsal_valid;
+        self.t_cur = s.fsal_t;
+        self.lazy.get_mut().valid = false;
+        if s.fsal_valid {
+            self.yold.copy_from_slice(&s.fsal_y);
+            self.k[0].copy_from_slice(&s.fsal_f);
+            self.g_valid = !s.g.is_empty();
+            self.g_old.clear();
+            self.g_old.extend_from_slice(&s.g);
+        } else {
+            self.g_valid = false;
+        }
+        Ok(())
+    }
+
+    /// Advance from `*t` to exactly `t_end` (the last step is shortened so that `*t == t_end`
+    /// bit-exactly on return), updating `y` in place. After every accepted step `on_step` is
+    /// called with the dense output of the step just taken (`eval(t_new)` gives the new state).
+    /// On error, `*t` and `y` hold the last accepted point.
+    pub fn integrate<S: OdeSystem, F: FnMut(&DenseStep)>(
+        &mut self,
+        sys: &S,
+        t: &mut f64,
+        y: &mut [f64],
+        t_end: f64,
+        mut on_step: F,
+    ) -> Result<(), SolverError> {
+        let n = self.n;
+        if sys.dim() != n {
+            return Err(SolverError::DimensionMismatch {
+                expected: n,
+                got: sys.dim(),
+            });
+        }
+        if y.len() != n {
+            return Err(SolverError::DimensionMismatch {
+                expected: n,
+                got: y.len(),
+            });
+        }
+        let t0 = *t;
+        if !(t0.is_finite() && t_end.is_finite() && t_end >= t0) {
+            return Err(SolverError::InvalidTime { t: t0, t_end });
+        }
+        if t_end == t0 {
+            return Ok(());
+        }
+        if let Some(i) = first_nonfinite(y) {
+            return Err(SolverError::NonFinite {
+                t: t0,
+                component: i,
+            });
+        }
+        let n_ev = if self.opts.locate_events {
+            sys.n_events()
+        } else {
+            0
+        };
+        let rhs_fn = |tt: f64, yy: &[f64], dd: &mut [f64]| sys.rhs(tt, yy, dd);
+
+        // ---- current point, FSAL derivative, event functions
+        let same_point = self.fsal_valid && self.t_cur.to_bits() == t0.to_bits() && {
+            let yo: &[f64] = &self.yold;
+            bits_eq(yo, y)
+        };
+        if !same_point {
+            self.fsal_valid = false;
+            self.g_valid = false;
+            self.yold.copy_from_slice(y);
+            self.t_cur = t0;
+            sys.rhs(t0, &self.yold, &mut self.k[0]);
+            self.stats.rhs_evals += 1;
+            if let Some(i) = first_nonfinite(&self.k[0]) {
+                return Err(SolverError::NonFinite {
+                    t: t0,
+                    component: i,
+                });
+            }
+            self.fsal_valid = true;
+        }
+        if n_ev == 0 {
+            self.g_valid = false;
+        } else {
+            for g in [
+                &mut self.g_new,
+                &mut self.g_work,
+                &mut self.g_best,
+                &mut self.g_probe,
+            ] {
+                g.resize(n_ev, 0.0);
+            }
+            if !(self.g_valid && self.g_old.len() == n_ev) {
+                self.g_old.resize(n_ev, 0.0);
+                sys.events(t0, &self.yold, &mut self.g_old);
+                self.g_valid = true;
+            }
+        }
+        if self.h <= 0.0 {
+            self.h = match self.opts.initial_step {
+                Some(h0) => h0,
+                None => self.initial_step_estimate(sys, t0),
+            };
+        }
+
+        let max_step = self.opts.max_step;
+        let min_step = self.opts.min_step;
+        let expo1 = 0.125 - 0.2 * self.ctrl.beta;
+        let safe = self.ctrl.safe;
+        let facc1 = 1.0 / self.ctrl.fac_min;
+        let facc2 = 1.0 / self.ctrl.fac_max;
+
+        let mut steps: u64 = 0;
+        let mut reject = false;
+        let mut nonfinite: u32 = 0;
+        // forced step (event retake): (h, event index)
+        let mut forced: Option<(f64, usize)> = None;
+        // step size to start with after the event step
+        let mut cap: Option<f64> = None;
+
+        loop {
+            let tc = self.t_cur;
+            steps += 1;
+            if steps > self.opts.max_steps_per_call {
+                return Err(SolverError::TooManySteps { t: tc });
+            }
+            let remaining = t_end - tc;
+            let (h, last, h_ctrl) = match forced {
+                Some((hf, _)) => (hf, false, hf),
+                None => {
+                    let h_ctrl = self.h.min(max_step);
+                    if (h_ctrl < min_step || tc + h_ctrl == tc) && h_ctrl < remaining {
+                        return Err(SolverError::StepTooSmall { t: tc, h: h_ctrl });
+                    }
+                    if tc + 1.01 * h_ctrl >= t_end {
+                        (remaining, true, h_ctrl)
+                    } else {
+                        (h_ctrl, false, h_ctrl)
+                    }
+                }
+            };
+            let t_new = if last { t_end } else { tc + h };
+            self.lazy.get_mut().valid = false;
+
+            let err = self.trial(sys, tc, h);
+            let mut bad = !err.is_finite();
+
+            if !bad && err > 1.0 {
+                // ---- rejected by the error test
+                self.stats.rejected += 1;
+                reject = true;
+                let fac11 = err.powf(expo1);
+                let h_rej = h / facc1.min(fac11 / safe);
+                // a kink inside the step? retake up to the (linearly interpolated) root
+                let mut retake = None;
+                if n_ev > 0 {
+                    sys.events(t_new, &self.ynew, &mut self.g_new);
+                    let tol = event_tol(t_new);
+                    let mut t_root = f64::INFINITY;
+                    for (kk, (&go, &gn)) in self.g_old.iter().zip(&self.g_new).enumerate() {
+                        if crosses(go, gn) {
+                            let r = if gn == 0.0 {
+                                t_new
+                            } else {
+                                tc + h * (go / (go - gn))
+                            };
+                            if r < t_root && r > tc + tol && r < t_new - tol {
+                                t_root = r;
+                                retake = Some(kk);
+                            }
+                        }
+                    }
+                    if let Some(kk) = retake {
+                        forced = Some((t_root - tc, kk));
+                        if cap.is_none() {
+                            cap = Some(h_ctrl);
+                        }
+                    }
+                }
+                if retake.is_none() {
+                    forced = None;
+                    cap = None;
+                    self.h = h_rej;
+                }
+                continue;
+            }
+            if !bad {
+                sys.rhs(t_new, &self.ynew, &mut self.k[12]);
+                self.stats.rhs_evals += 1;
+                bad = !all_finite(&self.k[12]);
+            }
+            if bad {
+                // ---- non-finite: retry with a smaller step
+                self.stats.rejected += 1;
+                nonfinite += 1;
+                if nonfinite > MAX_NONFINITE_RETRIES {
+                    let component = first_nonfinite(&self.ynew)
+                        .or_else(|| first_nonfinite(&self.k[12]))
+                        .or_else(|| self.k[1..12].iter().find_map(|k| first_nonfinite(k)))
+                        .unwrap_or(0);
+                    return Err(SolverError::NonFinite { t: tc, component });
+                }
+                reject = true;
+                forced = None;
+                cap = None;
+                self.h = 0.25 * h;
+                continue;
+            }
+
+            // ---- passed the error test: controller proposal
+            let fac11 = err.powf(expo1);
+            let fac = (fac11 / self.facold.powf(self.ctrl.beta) / safe)
+                .min(facc1)
+                .max(facc2);
+            let mut h_next = h / fac;
+            if reject {
+                h_next = h_next.min(h);
+            }
+            if last && h < h_ctrl {
+                // shortened to land on t_end: keep the controller's own step
+                h_next = if reject { h_ctrl } else { h_next.max(h_ctrl) };
+            }
+
+            // ---- events
+            let mut event_k = forced.map(|(_, kk)| kk);
+            if n_ev > 0 {
+                sys.events(t_new, &self.ynew, &mut self.g_new);
+                let scan = {
+                    let dense = DenseStep {
+                        t_old: tc,
+                        t_new,
+                        h,
+                        y_old: &self.yold,
+                        y_new: &self.ynew,
+                        k: &self.k,
+                        lazy: &self.lazy,
+                        rhs: &rhs_fn,
+                        event: None,
+                    };
+                    scan_events(
+                        sys,
+                        &dense,
+                        &self.g_old,
+                        &self.g_new,
+                        &mut self.g_work,
+                        &mut self.g_best,
+                        &mut self.g_probe,
+                        &mut self.ydense,
+                    )
+                };
+                self.stats.rhs_evals += std::mem::take(&mut self.lazy.get_mut().rhs_evals);
+                match scan {
+                    EventScan::None => {}
+                    EventScan::AtEnd(kk) => event_k = Some(kk),
+                    EventScan::Root { t: tr, k: kk } => {
+                        // discard the trial and retake it up to the root
+                        if cap.is_none() {
+                            cap = Some(h_next.min(h_ctrl));
+                        }
+                        forced = Some((tr - tc, kk));
+                        continue;
+                    }
+                }
+            }
+            if let Some(c) = cap {
+                h_next = c;
+            }
+            h_next = h_next.min(max_step);
+
+            // ---- accept
+            self.facold = err.max(1e-4);
+            y.copy_from_slice(&self.ynew);
+            *t = t_new;
+            {
+                let dense = DenseStep {
+                    t_old: tc,
+                    t_new,
+                    h,
+                    y_old: &self.yold,
+                    y_new: &self.ynew,
+                    k: &self.k,
+                    lazy: &self.lazy,
+                    rhs: &rhs_fn,
+                    event: event_k,
+                };
+                on_step(&dense);
+            }
+            self.stats.rhs_evals += std::mem::take(&mut self.lazy.get_mut().rhs_evals);
+
+            // post-event derivative from the new side of the switching surface
+            let mut use_fpost = false;
+            let mut use_gpost = false;
+            if let Some(kk) = event_k {
+                let crossed = n_ev > 0 && self.g_new[kk] * self.g_old[kk] < 0.0;
+                if n_ev > 0 && !crossed {
+                    let old_sign = self.g_old[kk];
+                    let mut tau = event_tol(t_new);
+                    for _ in 0..6 {
+                        for ((o, &yn), &f) in self.ytmp.iter_mut().zip(&self.ynew).zip(&self.k[12])
+                        {
+                            *o = yn + tau * f;
+                        }
+                        sys.events(t_new, &self.ytmp, &mut self.g_work);
+                        if self.g_work[kk] * old_sign < 0.0 {
+                            use_gpost = true;
+                            break;
+                        }
+                        tau *= 8.0;
+                    }
+                    if use_gpost {
+                        sys.rhs(t_new, &self.ytmp, &mut self.fpost);
+                        self.stats.rhs_evals += 1;
+                        if all_finite(&self.fpost) {
+                            // would using the old-side derivative matter in the next step?
+                            let rtol = self.opts.rtol;
+                            let mut jump: f64 = 0.0;
+                            for (((&fp, &f), &yn), &at) in self
+                                .fpost
+                                .iter()
+                                .zip(&self.k[12])
+                                .zip(&self.ynew)
+                                .zip(&self.opts.atol)
+                            {
+                                let sk = at + rtol * yn.abs();
+                                jump = jump.max((fp - f).abs() / sk);
+                            }
+                            use_fpost = B[0] * h_next * jump > 1e-3;
+                        }
+                    }
+                }
+            }
+
+            std::mem::swap(&mut self.yold, &mut self.ynew);
+            self.k.swap(0, 12);
+            if use_fpost {
+                self.k[0].copy_from_slice(&self.fpost);
+            }
+            if n_ev > 0 {
+                if use_gpost {
+                    std::mem::swap(&mut self.g_old, &mut self.g_work);
+                } else {
+                    std::mem::swap(&mut self.g_old, &mut self.g_new);
+                }
+            }
+            self.t_cur = t_new;
+            self.stats.accepted += 1;
+            if event_k.is_some() {
+                self.stats.events += 1;
+            }
+            self.h = h_next;
+            reject = false;
+            nonfinite = 0;
+            forced = None;
+            cap = None;
+            if last {
+                return Ok(());
+            }
+        }
+    }
+
+    /// One trial step of size `h` from (t, yold): stages 1..=11 into k, the new state into
+    /// ynew; returns the error norm (NaN if the new state is not finite).
+    #[inline]
+    fn trial<S: OdeSystem>(&mut self, sys: &S, t: f64, h: f64) -> f64 {
+        for s in 1..12 {
+            let (done, rest) = self.k.split_at_mut(s);
+            let out = &mut self.ytmp;
+            out.fill(0.0);
+            for &(j, a) in A[s] {
+                axpy(out, a, &done[j]);
+            }
+            finish_stage(out, &self.yold, h);
+            sys.rhs(t + C[s] * h, out, &mut rest[0]);
+        }
+        self.stats.rhs_evals += 11;
+
+        let n = self.n;
+        let rtol = self.opts.rtol;
+        let y = &self.yold[..n];
+        let yn = &mut self.ynew[..n];
+        let atol = &self.opts.atol[..n];
+        let k = &self.k;
+        let (k0, k5, k6, k7) = (&k[0][..n], &k[5][..n], &k[6][..n], &k[7][..n]);
+        let (k8, k9, k10, k11) = (&k[8][..n], &k[9][..n], &k[10][..n], &k[11][..n]);
+        let mut err5 = 0.0;
+        let mut err3 = 0.0;
+        let mut probe = 0.0;
+        for i in 0..n {
+            let (a0, a5, a6, a7) = (k0[i], k5[i], k6[i], k7[i]);
+            let (a8, a9, a10, a11) = (k8[i], k9[i], k10[i], k11[i]);
+            let inc = B[0] * a0
+                + B[1] * a5
+                + B[2] * a6
+                + B[3] * a7
+                + B[4] * a8
+                + B[5] * a9
+                + B[6] * a10
+                + B[7] * a11;
+            let ynew = y[i] + h * inc;
+            yn[i] = ynew;
+            probe += ynew * 0.0;
+            let sk = atol[i] + rtol * y[i].abs().max(ynew.abs());
+            let e5 = (E5[0] * a0
+                + E5[1] * a5
+                + E5[2] * a6
+                + E5[3] * a7
+                + E5[4] * a8
+                + E5[5] * a9
+                + E5[6] * a10
+                + E5[7] * a11)
+                / sk;
+            let e3 = (E3[0] * a0
+                + E3[1] * a5
+                + E3[2] * a6
+                + E3[3] * a7
+                + E3[4] * a8
+                + E3[5] * a9
+                + E3[6] * a10
+                + E3[7] * a11)
+                / sk;
+            err5 += e5 * e5;
+            err3 += e3 * e3;
+        }
+        let mut deno = err5 + 0.01 * err3;
+        if deno <= 0.0 {
+            deno = 1.0;
+        }
+        let err = h.abs() * err5 * (1.0 / (n as f64 * deno)).sqrt();
+        if probe == 0.0 {
+            err
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// Hairer's `hinit` (order 8) from (t, yold) with k[0] = f(t, yold); one RHS evaluation.
+    fn initial_step_estimate<S: OdeSystem>(&mut self, sys: &S, t: f64) -> f64 {
+        let hmax = self.opts.max_step;
+        let rtol = self.opts.rtol;
+        let (f0s, rest) = self.k.split_at_mut(1);
+        let f0 = &f0s[0];
+        let f1 = &mut rest[0];
+        let mut dnf = 0.0;
+        let mut dny = 0.0;
+        for ((&yi, &fi), &at) in self.yold.iter().zip(f0).zip(&self.opts.atol) {
+            let sk = at + rtol * yi.abs();
+            dnf += (fi / sk) * (fi / sk);
+            dny += (yi / sk) * (yi / sk);
+        }
+        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+            1e-6
+        } else {
+            (dny / dnf).sqrt() * 0.01
+        };
+        h = h.min(hmax);
+        for ((o, &yi), &fi) in self.ytmp.iter_mut().zip(&self.yold).zip(f0) {
+            *o = yi + h * fi;
+        }
+        sys.rhs(t + h, &self.ytmp, f1);
+        self.stats.rhs_evals += 1;
+        let mut der2 = 0.0;
+        for (((&a, &b), &yi), &at) in f1.iter().zip(f0).zip(&self.yold).zip(&self.opts.atol) {
+            let sk = at + rtol * yi.abs();
+            der2 += ((a - b) / sk) * ((a - b) / sk);
+        }
+        let der2 = der2.sqrt() / h;
+        let der12 = der2.abs().max(dnf.sqrt());
+        let h1 = if der12 <= 1e-15 {
+            (h * 1e-3).max(1e-6)
+        } else {
+            (0.01 / der12).powf(1.0 / 8.0)
+        };
+        let h = (100.0 * h).min(h1).min(hmax);
+        if h.is_finite() && h > 0.0 {
+            h
+        } else {
+            1e-6f64.min(hmax)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// x'' = −ω² x as y = [x, v].
+    struct Osc {
+        w: f64,
+    }
+    impl OdeSystem for Osc {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
+            d[0] = y[1];
+            d[1] = -self.w * self.w * y[0];
+        }
+    }
+
+    fn osc_opts(w: f64, rtol: f64) -> SolverOptions {
+        SolverOptions {
+            rtol,
+            atol: vec![rtol, rtol * w],
+            max_step: 1.0,
+            min_step: 0.0,
+            initial_step: None,
+            max_steps_per_call: 10_000_000,
+            locate_events: false,
+        }
+    }
+
+    #[test]
+    fn explore() {
+        let w = 2.0 * PI * 1000.0;
+        let sys = Osc { w };
+        let tend = 0.01;
+        for rtol in [1e-6, 1e-9, 1e-12] {
+            let mut s = Dop853::new(2, osc_opts(w, rtol)).unwrap();
+            let mut t = 0.0;
+            let mut y = [1.0, 0.0];
+            s.integrate(&sys, &mut t, &mut y, tend, |_| {}).unwrap();
+            let ex = (w * t).cos();
+            let ev = -w * (w * t).sin();
+            let e = (y[0] - ex).abs().max((y[1] - ev).abs() / w);
+            println!("rtol {rtol:e}: err {e:e} ratio {} stats {:?}", e / rtol, s.stats());
+        }
+        for nsteps in [25u32, 50, 100, 200, 400] {
+            let h = tend / nsteps as f64;
+            let o = SolverOptions {
+                rtol: 1e3,
+                atol: vec![1e3, 1e3],
+                max_step: h,
+                min_step: 0.0,
+                initial_step: Some(h),
+                max_steps_per_call: 1_000_000,
+                locate_events: false,
+            };
+            let mut s = Dop853::new(2, o).unwrap();
+            let mut t = 0.0;
+            let mut y = [1.0, 0.0];
+            s.integrate(&sys, &mut t, &mut y, tend, |_| {}).unwrap();
+            let e = (y[0] - (w * t).cos()).abs().max((y[1] + w * (w * t).sin()).abs() / w);
+            println!("N {nsteps}: err {e:e} acc {}", s.stats().accepted);
+        }
+    }
+}
