@@ -817,8 +817,8 @@ impl<'a> DenseStep<'a> {
             .zip(c4.iter().zip(c5))
             .zip(c6);
         for (((((o, &yo), (&r0, &r1)), (&r2, &r3)), (&r4, &r5)), &r6) in it {
-            let par = r4 + s * (r5 + s1 * r6);
-            *o = yo + s * (r0 + s1 * (r1 + s * (r2 + s1 * (r3 + s * par))));
+            let par = r3 + s * (r4 + s1 * (r5 + s * r6));
+            *o = yo + s * (r0 + s1 * (r1 + s * (r2 + s1 * par)));
         }
     }
 
@@ -835,8 +835,8 @@ impl<'a> DenseStep<'a> {
         let s = (t - self.t_old) / self.h;
         let s1 = 1.0 - s;
         let c = &lz.cont;
-        let par = c[4][i] + s * (c[5][i] + s1 * c[6][i]);
-        self.y_old[i] + s * (c[0][i] + s1 * (c[1][i] + s * (c[2][i] + s1 * (c[3][i] + s * par))))
+        let par = c[3][i] + s * (c[4][i] + s1 * (c[5][i] + s * c[6][i]));
+        self.y_old[i] + s * (c[0][i] + s1 * (c[1][i] + s * (c[2][i] + s1 * par)))
     }
 }
 
@@ -1633,6 +1633,8 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
+    const W1K: f64 = 2.0 * PI * 1000.0;
+
     /// x'' = −ω² x as y = [x, v].
     struct Osc {
         w: f64,
@@ -1647,6 +1649,13 @@ mod tests {
         }
     }
 
+    /// Error of the oscillator state against x = cos ωt (v scaled by 1/ω).
+    fn osc_err(w: f64, t: f64, y: &[f64]) -> f64 {
+        (y[0] - (w * t).cos())
+            .abs()
+            .max((y[1] + w * (w * t).sin()).abs() / w)
+    }
+
     fn osc_opts(w: f64, rtol: f64) -> SolverOptions {
         SolverOptions {
             rtol,
@@ -1659,38 +1668,391 @@ mod tests {
         }
     }
 
+    /// Options that make every step exactly `h` (the error test always passes).
+    fn fixed_opts(dim: usize, h: f64) -> SolverOptions {
+        SolverOptions {
+            rtol: 1e3,
+            atol: vec![1e3; dim],
+            max_step: h,
+            min_step: 0.0,
+            initial_step: Some(h),
+            max_steps_per_call: 10_000_000,
+            locate_events: false,
+        }
+    }
+
+    fn run_osc(w: f64, o: SolverOptions, tend: f64) -> ([f64; 2], Dop853) {
+        let mut s = Dop853::new(2, o).unwrap();
+        let mut t = 0.0;
+        let mut y = [1.0, 0.0];
+        s.integrate(&Osc { w }, &mut t, &mut y, tend, |_| {})
+            .unwrap();
+        assert_eq!(t, tend);
+        (y, s)
+    }
+
+    #[test]
+    fn coefficients_are_consistent() {
+        // row sums of A equal the nodes c (stages 1..=15; row 12 is b with c = 1)
+        for s in 1..16 {
+            let sum: f64 = A[s].iter().map(|&(_, a)| a).sum();
+            assert!((sum - C[s]).abs() < 1e-14, "row {s}: {sum} vs {}", C[s]);
+            assert!(A[s].iter().all(|&(j, _)| j < s), "row {s} is not explicit");
+        }
+        let sb: f64 = B.iter().sum();
+        assert!((sb - 1.0).abs() < 1e-14);
+        // both embedded formulas are consistent: the error weights sum to 0
+        let s5: f64 = E5.iter().sum();
+        let s3: f64 = E3.iter().sum();
+        assert!(s5.abs() < 1e-14 && s3.abs() < 1e-14, "{s5} {s3}");
+    }
+
+    /// Test 1: global error over 10 periods is proportional to rtol. An error-per-step
+    /// controller gives a global error that grows linearly with the number of periods; DOP853
+    /// keeps it at ≈ 1·rtol per period here, so 10 periods must stay below 20·rtol and above
+    /// 0.1·rtol (tolerance proportionality), and tighten by > 100× per 1000× in rtol.
+    #[test]
+    fn oscillator_accuracy_scales_with_rtol() {
+        let mut prev = f64::INFINITY;
+        for rtol in [1e-6, 1e-9, 1e-12] {
+            let (y, s) = run_osc(W1K, osc_opts(W1K, rtol), 0.01);
+            let e = osc_err(W1K, 0.01, &y);
+            assert!(e <= 20.0 * rtol, "rtol {rtol:e}: error {e:e}");
+            assert!(e >= 0.1 * rtol, "rtol {rtol:e}: error {e:e} suspiciously small");
+            assert!(e < prev / 100.0, "rtol {rtol:e}: {e:e} vs previous {prev:e}");
+            assert!(s.stats().accepted > 10);
+            prev = e;
+        }
+    }
+
+    /// Test 2: with fixed steps the global error of an 8th-order method falls by 2^8 per
+    /// halving of h.
+    #[test]
+    fn fixed_step_convergence_order_is_8() {
+        let tend = 0.01;
+        let err = |n: u32| {
+            let (y, s) = run_osc(W1K, fixed_opts(2, tend / n as f64), tend);
+            assert_eq!(s.stats().accepted, n as u64);
+            assert_eq!(s.stats().rejected, 0);
+            osc_err(W1K, tend, &y)
+        };
+        let (e1, e2, e3) = (err(50), err(100), err(200));
+        for (a, b) in [(e1, e2), (e2, e3)] {
+            let p = (a / b).log2();
+            assert!((7.5..=8.5).contains(&p), "observed order {p} ({a:e} -> {b:e})");
+        }
+    }
+
+    /// Test 3a: the 7th-order interpolant has local error O(h^8): from exact data, the worst
+    /// interior error of one step falls by 2^8 when h halves.
+    #[test]
+    fn dense_output_local_order_is_8() {
+        let dense_err = |h: f64| {
+            let mut s = Dop853::new(2, fixed_opts(2, h)).unwrap();
+            let (mut t, mut y) = (0.0, [1.0, 0.0]);
+            let mut worst: f64 = 0.0;
+            let mut calls = 0;
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y, h, |d| {
+                calls += 1;
+                let mut o = [0.0; 2];
+                for th in [0.1, 0.25, 0.5, 0.75, 0.9] {
+                    let tt = d.t_old() + th * d.h();
+                    d.eval(tt, &mut o);
+                    worst = worst.max(osc_err(W1K, tt, &o));
+                    assert_eq!(o[1], d.eval_component(1, tt));
+                }
+            })
+            .unwrap();
+            assert_eq!(calls, 1);
+            worst
+        };
+        let (e1, e2, e3) = (dense_err(1e-4), dense_err(5e-5), dense_err(2.5e-5));
+        for (a, b) in [(e1, e2), (e2, e3)] {
+            let p = (a / b).log2();
+            assert!((7.5..=8.5).contains(&p), "dense local order {p} ({a:e} -> {b:e})");
+        }
+    }
+
+    /// Test 3b: at 100 interior points of adaptive steps the interpolant matches the analytic
+    /// solution to the level of the step errors (the global error there, ≤ 20·rtol as in test 1),
+    /// and reproduces the step endpoints exactly.
+    #[test]
+    fn dense_output_matches_analytic_and_endpoints() {
+        let rtol = 1e-9;
+        let mut s = Dop853::new(2, osc_opts(W1K, rtol)).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        let mut worst: f64 = 0.0;
+        let mut worst_end: f64 = 0.0;
+        let mut npts = 0;
+        let mut prev_new: Option<[f64; 2]> = None;
+        s.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.01, |d| {
+            let mut o = [0.0; 2];
+            // endpoints: bit-exact
+            d.eval(d.t_old(), &mut o);
+            assert_eq!(o, [d.y_old()[0], d.y_old()[1]]);
+            if let Some(p) = prev_new {
+                assert_eq!(o, p, "y_old is not the previous y_new");
+            }
+            d.eval(d.t_new(), &mut o);
+            assert_eq!(o, [d.y_new()[0], d.y_new()[1]]);
+            prev_new = Some(o);
+            worst_end = worst_end.max(osc_err(W1K, d.t_new(), &o));
+            // the polynomial itself is continuous at the endpoints
+            let eps = 1e-9 * d.h();
+            d.eval(d.t_new() - eps, &mut o);
+            for i in 0..2 {
+                let sc = d.y_new()[i].abs().max(if i == 0 { 1.0 } else { W1K });
+                assert!((o[i] - d.y_new()[i]).abs() <= 1e-12 * sc);
+            }
+            d.eval(d.t_old() + eps, &mut o);
+            for i in 0..2 {
+                let sc = d.y_old()[i].abs().max(if i == 0 { 1.0 } else { W1K });
+                assert!((o[i] - d.y_old()[i]).abs() <= 1e-12 * sc);
+            }
+            if npts < 100 {
+                let th = (0.137 + 0.618_034 * npts as f64).fract().clamp(0.05, 0.95);
+                let tt = d.t_old() + th * d.h();
+                d.eval(tt, &mut o);
+                worst = worst.max(osc_err(W1K, tt, &o));
+                npts += 1;
+            }
+        })
+        .unwrap();
+        assert_eq!(npts, 100, "need at least 100 steps");
+        assert!(worst <= 20.0 * rtol, "dense error {worst:e}");
+        assert!(worst <= 2.0 * worst_end, "{worst:e} vs endpoint errors {worst_end:e}");
+    }
+
+    /// Duffing oscillator with forcing (explicitly time dependent, nonlinear).
+    struct Duffing;
+    impl OdeSystem for Duffing {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+            let w = 2.0 * PI * 50.0;
+            d[0] = y[1];
+            d[1] = -0.1 * w * y[1] - w * w * (y[0] + y[0] * y[0] * y[0]) + w * w * (1.3 * w * t).cos();
+        }
+    }
+
+    fn duffing_opts() -> SolverOptions {
+        SolverOptions {
+            rtol: 1e-10,
+            atol: vec![1e-12, 1e-10],
+            max_step: 1e-3,
+            min_step: 1e-14,
+            initial_step: None,
+            max_steps_per_call: 100_000,
+            locate_events: false,
+        }
+    }
+
+    /// Test 4: landing on t_end bit-exactly, determinism, and save/restore reproducibility.
+    #[test]
+    fn landing_determinism_and_save_restore() {
+        let run = || {
+            let mut s = Dop853::new(2, duffing_opts()).unwrap();
+            let (mut t, mut y) = (0.0, [0.1, 0.0]);
+            let mut times = Vec::new();
+            s.integrate(&Duffing, &mut t, &mut y, 0.1234567, |d| times.push(d.t_new()))
+                .unwrap();
+            assert_eq!(t, 0.1234567);
+            assert_eq!(*times.last().unwrap(), 0.1234567);
+            let (t1, y1, st) = (t, y, s.save_state());
+            s.integrate(&Duffing, &mut t, &mut y, 0.2, |d| times.push(d.t_new()))
+                .unwrap();
+            assert_eq!(t, 0.2);
+            assert!(times.windows(2).all(|w| w[1] > w[0]));
+            (y, s.stats().clone(), times, t1, y1, st, s)
+        };
+        let (ya, sta, ta, t1, y1, st, mut sa) = run();
+        let (yb, stb, tb, ..) = run();
+        assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits));
+        assert_eq!(sta, stb);
+        assert_eq!(ta, tb);
+
+        // a fresh solver restored from the snapshot continues bit-identically
+        let mut sc = Dop853::new(2, duffing_opts()).unwrap();
+        sc.restore_state(&st).unwrap();
+        let (mut t, mut y) = (t1, y1);
+        sc.integrate(&Duffing, &mut t, &mut y, 0.2, |_| {}).unwrap();
+        assert_eq!(y.map(f64::to_bits), ya.map(f64::to_bits));
+        assert_eq!(sc.stats(), &sta);
+        // ... and so does rewinding the original solver (serialised round trip)
+        let st2: SolverState = toml::from_str(&toml::to_string(&st).unwrap()).unwrap();
+        sa.restore_state(&st2).unwrap();
+        let (mut t, mut y) = (t1, y1);
+        sa.integrate(&Duffing, &mut t, &mut y, 0.2, |_| {}).unwrap();
+        assert_eq!(y.map(f64::to_bits), ya.map(f64::to_bits));
+
+        // the two-call result agrees with a single call to the tolerance level
+        let mut s1 = Dop853::new(2, duffing_opts()).unwrap();
+        let (mut t, mut y) = (0.0, [0.1, 0.0]);
+        s1.integrate(&Duffing, &mut t, &mut y, 0.2, |_| {}).unwrap();
+        assert_eq!(t, 0.2);
+        assert!((y[0] - ya[0]).abs() < 1e-7 && (y[1] - ya[1]).abs() < 1e-4 * 2.0 * PI * 50.0);
+    }
+
+    /// Many short calls (a 1e-5 s communication grid) land exactly and do not slow the
+    /// controller down: the step proposal survives the shortened landing steps.
+    #[test]
+    fn communication_grid_landing_keeps_step_size() {
+        let mut s = Dop853::new(2, osc_opts(W1K, 1e-9)).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        for i in 1..=1000 {
+            let te = i as f64 * 1e-5;
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y, te, |_| {})
+                .unwrap();
+            assert_eq!(t.to_bits(), te.to_bits());
+        }
+        assert!(osc_err(W1K, t, &y) <= 20.0 * 1e-9);
+        // one free run needs ≈ 133 steps; the grid forces ≥ 1000 but must not need many more
+        assert!(s.stats().accepted <= 1300, "{:?}", s.stats());
+        // FSAL across calls: no re-evaluation of f at the call boundaries
+        let st = s.stats();
+        assert_eq!(st.rhs_evals, 2 + 12 * st.accepted + 11 * st.rejected);
+    }
+
+    /// FSAL: 12 RHS evaluations per accepted step, 11 per rejected one, + 2 at the start
+    /// (f(t0, y0) and the initial-step estimate); +3 per step whose interior is sampled.
+    #[test]
+    fn rhs_evaluation_count() {
+        let (_, s) = run_osc(W1K, osc_opts(W1K, 1e-8), 0.01);
+        let st = s.stats();
+        assert_eq!(st.rhs_evals, 2 + 12 * st.accepted + 11 * st.rejected);
+
+        let mut s = Dop853::new(2, osc_opts(W1K, 1e-8)).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        let mut o = [0.0; 2];
+        s.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.01, |d| {
+            d.eval(0.5 * (d.t_old() + d.t_new()), &mut o);
+            d.eval(0.3 * d.t_old() + 0.7 * d.t_new(), &mut o);
+        })
+        .unwrap();
+        let st = s.stats();
+        assert_eq!(st.rhs_evals, 2 + 15 * st.accepted + 11 * st.rejected);
+    }
+
+    /// x'' = −ω² κ(x) − c·v·[|x| > b] with the dead zone κ (0 inside |x| ≤ b), events x ∓ b.
+    struct DeadZone {
+        w: f64,
+        b: f64,
+        c: f64,
+    }
+    impl OdeSystem for DeadZone {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
+            let x = y[0];
+            let (kap, contact) = if x > self.b {
+                (x - self.b, true)
+            } else if x < -self.b {
+                (x + self.b, true)
+            } else {
+                (0.0, false)
+            };
+            d[0] = y[1];
+            d[1] = -self.w * self.w * kap - if contact { self.c * y[1] } else { 0.0 };
+        }
+        fn n_events(&self) -> usize {
+            2
+        }
+        fn events(&self, _t: f64, y: &[f64], g: &mut [f64]) {
+            g[0] = y[0] - self.b;
+            g[1] = y[0] + self.b;
+        }
+    }
+    impl DeadZone {
+        fn energy(&self, y: &[f64]) -> f64 {
+            let x = y[0];
+            let kap = if x > self.b {
+                x - self.b
+            } else if x < -self.b {
+                x + self.b
+            } else {
+                0.0
+            };
+            0.5 * y[1] * y[1] + 0.5 * self.w * self.w * kap * kap
+        }
+        /// Analytic crossing times of |x| = b up to `tend`, starting at x = 0 with v0 > 0.
+        fn crossings(&self, v0: f64, tend: f64) -> Vec<f64> {
+            let zeta = self.c / (2.0 * self.w);
+            let wd = self.w * (1.0 - zeta * zeta).sqrt();
+            let r = (-zeta * self.w * PI / wd).exp();
+            let mut v = v0;
+            let mut t = self.b / v0;
+            let mut out = Vec::new();
+            while t < tend {
+                out.push(t);
+                t += PI / wd; // contact arc
+                v *= r;
+                if t < tend {
+                    out.push(t);
+                }
+                t += 2.0 * self.b / v; // flight across the gap
+            }
+            out
+        }
+    }
+
+    fn dz_opts(rtol: f64, events: bool) -> SolverOptions {
+        SolverOptions {
+            rtol,
+            atol: vec![rtol * 1e-4, rtol * 0.1],
+            max_step: 5e-5,
+            min_step: 0.0,
+            initial_step: None,
+            max_steps_per_call: 1_000_000,
+            locate_events: events,
+        }
+    }
+
+    /// Run the dead-zone system; returns final state, solver and the event-flagged step ends,
+    /// keeping only the last of each cluster of flags closer than 1e-6 s (refinements).
+    fn run_dz(sys: &DeadZone, v0: f64, rtol: f64, events: bool, tend: f64) -> ([f64; 2], Dop853, Vec<f64>) {
+        let mut s = Dop853::new(2, dz_opts(rtol, events)).unwrap();
+        let (mut t, mut y) = (0.0, [0.0, v0]);
+        let mut flags: Vec<f64> = Vec::new();
+        s.integrate(sys, &mut t, &mut y, tend, |d| {
+            if d.event().is_some() {
+                if let Some(l) = flags.last_mut() {
+                    if d.t_new() - *l < 1e-6 {
+                        *l = d.t_new();
+                        return;
+                    }
+                }
+                flags.push(d.t_new());
+            }
+        })
+        .unwrap();
+        assert_eq!(t, tend);
+        (y, s, flags)
+    }
+
     #[test]
     fn explore() {
-        let w = 2.0 * PI * 1000.0;
-        let sys = Osc { w };
-        let tend = 0.01;
-        for rtol in [1e-6, 1e-9, 1e-12] {
-            let mut s = Dop853::new(2, osc_opts(w, rtol)).unwrap();
-            let mut t = 0.0;
-            let mut y = [1.0, 0.0];
-            s.integrate(&sys, &mut t, &mut y, tend, |_| {}).unwrap();
-            let ex = (w * t).cos();
-            let ev = -w * (w * t).sin();
-            let e = (y[0] - ex).abs().max((y[1] - ev).abs() / w);
-            println!("rtol {rtol:e}: err {e:e} ratio {} stats {:?}", e / rtol, s.stats());
+        let sys = DeadZone { w: W1K, b: 1e-4, c: 0.0 };
+        let v0 = 0.1;
+        let e0 = 0.5 * v0 * v0;
+        for ev in [false, true] {
+            for rtol in [1e-6, 1e-8, 1e-10] {
+                let (y, s, flags) = run_dz(&sys, v0, rtol, ev, 0.01);
+                let de = (sys.energy(&y) - e0).abs() / e0;
+                let an = sys.crossings(v0, 0.01);
+                let md = flags.iter().zip(&an).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                println!("ev {ev} rtol {rtol:e}: dE {de:e} flags {} an {} maxdt {md:e} {:?}", flags.len(), an.len(), s.stats());
+            }
         }
-        for nsteps in [25u32, 50, 100, 200, 400] {
-            let h = tend / nsteps as f64;
-            let o = SolverOptions {
-                rtol: 1e3,
-                atol: vec![1e3, 1e3],
-                max_step: h,
-                min_step: 0.0,
-                initial_step: Some(h),
-                max_steps_per_call: 1_000_000,
-                locate_events: false,
-            };
-            let mut s = Dop853::new(2, o).unwrap();
-            let mut t = 0.0;
-            let mut y = [1.0, 0.0];
-            s.integrate(&sys, &mut t, &mut y, tend, |_| {}).unwrap();
-            let e = (y[0] - (w * t).cos()).abs().max((y[1] + w * (w * t).sin()).abs() / w);
-            println!("N {nsteps}: err {e:e} acc {}", s.stats().accepted);
+        let sys = DeadZone { w: W1K, b: 1e-4, c: 0.1 * W1K };
+        for ev in [false, true] {
+            for rtol in [1e-6, 1e-8, 1e-10] {
+                let (_y, s, flags) = run_dz(&sys, v0, rtol, ev, 0.01);
+                let an = sys.crossings(v0, 0.01);
+                let md = flags.iter().zip(&an).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                println!("DAMP ev {ev} rtol {rtol:e}: flags {} an {} maxdt {md:e} {:?}", flags.len(), an.len(), s.stats());
+            }
         }
     }
 }

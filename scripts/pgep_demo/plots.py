@@ -121,6 +121,8 @@ def distributions(runs: dict, out: Path, xlim=(0.1, 0.6)):
     axes[1, 1].set(xlabel="time t [s]", ylabel="jerk, 10 Hz low-pass [m/s³]", title="vehicle jerk (cf. Fig. 14)")
     for ax in axes.flat:
         ax.set_xlim(*xlim)
+        ax.set_xlabel("time t [s]")
+        ax.tick_params(labelbottom=True)
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle("Braking distributions, Conventional-RBM, 80 km/h, MD 50 N·m → RB at t0 = 0.2 s, N = 4")

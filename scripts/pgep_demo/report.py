@@ -34,6 +34,9 @@ NOTES = [
     "a_rp RMS 0.20-0.22 s 5.60 -> 3.60 m/s2 (35.7 %); speed fluctuation 2.0 -> 0.8 km/h (60 %) "
     "from the text on Fig. 24. The paper gives one 'vehicle jerk' figure without a filter, so it "
     "is listed against both the raw and the 10 Hz low-pass jerk.",
+    "The TS-RBM 'reduction' of a_rp in 0.20-0.22 s is a window artefact: the cubic reaches "
+    "T_m = 0 only at 0.261 s, so the gears have not crossed the backlash inside the paper's "
+    "window (spec section 13); the 0.20-0.50 s rows compare the two fairly.",
     "TS-RBM = reference smooth cubic of the spec (section 7), dt = 0.09 s, f'(0) = 0, "
     "f'(dt) = dT_reg/dt; Ec-BD, 80 km/h, t0 = 0.2 s, N = 4.",
 ]
