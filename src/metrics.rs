@@ -301,17 +301,27 @@ mod tests {
         assert!((h(100.0) / h(1000.0) - 1e4).abs() / 1e4 < 0.05);
     }
 
-    /// Zero-phase filtering keeps a constant and a slow ramp exactly (odd extension).
+    /// Against scipy 1.17: `sosfiltfilt(butter(4, 10, fs=1e4, output='sos'), x)` and
+    /// `np.gradient` of x_i = sin(0.001 i) + 0.1 cos(0.05 i) + 0.001 i, i < 3000.
     #[test]
-    fn filtfilt_keeps_ramps() {
-        let dt = 1e-4;
-        let x: Vec<f64> = (0..5000).map(|i| 2.0 + 3.0 * i as f64 * dt).collect();
-        let sos = butter_lowpass_sos(4, 10.0, 1.0 / dt);
+    fn filtfilt_matches_scipy() {
+        let sos = butter_lowpass_sos(4, 10.0, 1e4);
+        assert!((sos[0][0] - 9.66139663e-11).abs() < 1e-18);
+        assert!((sos[0][4] + 1.98841802).abs() < 1e-8 && (sos[1][5] - 0.995202625).abs() < 1e-8);
+        let x: Vec<f64> = (0..3000)
+            .map(|i| {
+                let i = i as f64;
+                (0.001 * i).sin() + 0.1 * (0.05 * i).cos() + i * 1e-3
+            })
+            .collect();
         let y = sosfiltfilt(&sos, &x);
-        for (a, b) in x.iter().zip(&y) {
-            assert!((a - b).abs() < 1e-9, "{a} {b}");
+        for (k, want) in [(0, 0.15287860887825896), (1, 0.15368058627112569), (1500, 2.494672440972084), (2999, 3.116270223108033)] {
+            assert!((y[k] - want).abs() < 1e-9 * want.abs(), "y[{k}] = {:.17} vs {want}", y[k]);
         }
-        let g = gradient(&y, dt);
-        assert!(g.iter().all(|v| (v - 3.0).abs() < 1e-5));
+        let g = gradient(&y, 1e-4);
+        assert!((g[0] - 8.019773928667206).abs() < 1e-6 && (g[1500] - 10.770589318880308).abs() < 1e-6);
+        // a constant passes unchanged
+        let c = sosfiltfilt(&sos, &vec![2.5; 500]);
+        assert!(c.iter().all(|v| (v - 2.5).abs() < 1e-9), "{:?}", &c[..3]);
     }
 }

@@ -1262,8 +1262,12 @@ impl Dop853 {
         let mut steps: u64 = 0;
         let mut reject = false;
         let mut nonfinite: u32 = 0;
-        // forced step (event retake): (h, event index)
-        let mut forced: Option<(f64, usize)> = None;
+        // component of the last rejection caused by non-finite values (None: error test)
+        let mut last_nonfinite: Option<usize> = None;
+        // forced step (event retake): (h, index of the event whose root the step ends at)
+        let mut forced: Option<(f64, Option<usize>)> = None;
+        // pull-backs of the current step (last stage across a switching surface)
+        let mut pullbacks = 0u32;
         // step size to start with after the event step
         let mut cap: Option<f64> = None;
 
@@ -1279,7 +1283,11 @@ impl Dop853 {
                 None => {
                     let h_ctrl = self.h.min(max_step);
                     if (h_ctrl < min_step || tc + h_ctrl == tc) && h_ctrl < remaining {
-                        return Err(SolverError::StepTooSmall { t: tc, h: h_ctrl });
+                        return Err(match last_nonfinite {
+                            // the step was driven down by NaN/Inf, not by the error test
+                            Some(component) => SolverError::NonFinite { t: tc, component },
+                            None => SolverError::StepTooSmall { t: tc, h: h_ctrl },
+                        });
                     }
                     if tc + 1.01 * h_ctrl >= t_end {
                         (remaining, true, h_ctrl)
@@ -1297,6 +1305,7 @@ impl Dop853 {
             if !bad && err > 1.0 {
                 // ---- rejected by the error test
                 self.stats.rejected += 1;
+                last_nonfinite = None;
                 reject = true;
                 let fac11 = err.powf(expo1);
                 let h_rej = h / facc1.min(fac11 / safe);
@@ -1320,10 +1329,20 @@ impl Dop853 {
                         }
                     }
                     if let Some(kk) = retake {
-                        forced = Some((t_root - tc, kk));
+                        forced = Some((t_root - tc, Some(kk)));
                         if cap.is_none() {
                             cap = Some(h_ctrl);
                         }
+                    }
+                }
+                if retake.is_none() && forced.is_some() && pullbacks < 3 {
+                    // a retake that ends at a root but fails the error test: usually its last
+                    // stage lies across the surface (f discontinuous there); pull back instead
+                    let m = self.last_stage_overshoot(sys, t_new, h);
+                    if m.0 > 0.0 && m.0 < 0.5 * h {
+                        pullbacks += 1;
+                        forced = Some((h - m.0, None));
+                        continue;
                     }
                 }
                 if retake.is_none() {
@@ -1342,11 +1361,15 @@ impl Dop853 {
                 // ---- non-finite: retry with a smaller step
                 self.stats.rejected += 1;
                 nonfinite += 1;
+                // the first stage with a non-finite derivative points at the offending
+                // component of f (its argument was still finite)
+                let component = self.k[1..13]
+                    .iter()
+                    .find_map(|k| first_nonfinite(k))
+                    .or_else(|| first_nonfinite(&self.ynew))
+                    .unwrap_or(0);
+                last_nonfinite = Some(component);
                 if nonfinite > MAX_NONFINITE_RETRIES {
-                    let component = first_nonfinite(&self.ynew)
-                        .or_else(|| first_nonfinite(&self.k[12]))
-                        .or_else(|| self.k[1..12].iter().find_map(|k| first_nonfinite(k)))
-                        .unwrap_or(0);
                     return Err(SolverError::NonFinite { t: tc, component });
                 }
                 reject = true;
@@ -1371,7 +1394,7 @@ impl Dop853 {
             }
 
             // ---- events
-            let mut event_k = forced.map(|(_, kk)| kk);
+            let mut event_k = forced.and_then(|(_, kk)| kk);
             if n_ev > 0 {
                 sys.events(t_new, &self.ynew, &mut self.g_new);
                 let scan = {
@@ -1406,13 +1429,40 @@ impl Dop853 {
                         if cap.is_none() {
                             cap = Some(h_next.min(h_ctrl));
                         }
-                        forced = Some((tr - tc, kk));
+                        forced = Some((tr - tc, Some(kk)));
+                        continue;
+                    }
+                }
+                // The last stage (c = 1, argument Y11 still in ytmp) is only 5th-order accurate
+                // and may lie across a switching surface that the step ends at (or touches):
+                // its weight b11 ≈ 0.045 then feeds the wrong branch of f into y_new, which the
+                // error estimate does not see. Pull the step end back by twice the overshoot.
+                if pullbacks < 3 {
+                    let tol = event_tol(t_new);
+                    let (m_max, k_max) = self.last_stage_overshoot(sys, t_new, h);
+                    if m_max > 0.0 && m_max < 0.5 * h {
+                        if cap.is_none() {
+                            cap = Some(h_next.min(h_ctrl));
+                        }
+                        pullbacks += 1;
+                        // a pull-back within the event tolerance still ends "at" the root
+                        let flag = if m_max <= tol { Some(k_max) } else { None };
+                        forced = Some((h - m_max, flag));
                         continue;
                     }
                 }
             }
             if let Some(c) = cap {
                 h_next = c;
+            }
+            if n_ev > 0 && event_k.is_none() {
+                // ending within the event tolerance in front of a surface, moving towards it,
+                // counts as ending at the root
+                let tol = event_tol(t_new);
+                event_k = self.g_old.iter().zip(&self.g_new).position(|(&go, &gn)| {
+                    let slope = (gn - go) / h;
+                    go * gn > 0.0 && slope * go < 0.0 && gn.abs() <= slope.abs() * tol
+                });
             }
             h_next = h_next.min(max_step);
 
@@ -1443,8 +1493,10 @@ impl Dop853 {
                 let crossed = n_ev > 0 && self.g_new[kk] * self.g_old[kk] < 0.0;
                 if n_ev > 0 && !crossed {
                     let old_sign = self.g_old[kk];
+                    // only roundoff-level distances are bridged (τ ≤ 64·tol): a step that ended
+                    // visibly short of the surface is refined by the next step instead
                     let mut tau = event_tol(t_new);
-                    for _ in 0..6 {
+                    for _ in 0..4 {
                         for ((o, &yn), &f) in self.ytmp.iter_mut().zip(&self.ynew).zip(&self.k[12])
                         {
                             *o = yn + tau * f;
@@ -1454,11 +1506,20 @@ impl Dop853 {
                             use_gpost = true;
                             break;
                         }
-                        tau *= 8.0;
+                        tau *= 4.0;
                     }
                     if use_gpost {
+                        // right limit f₊(y*) ≈ 2 f(y* + τf) − f(y* + 2τf) (error O(τ²))
                         sys.rhs(t_new, &self.ytmp, &mut self.fpost);
-                        self.stats.rhs_evals += 1;
+                        for ((o, &yn), &f) in self.ytmp.iter_mut().zip(&self.ynew).zip(&self.k[12])
+                        {
+                            *o = yn + 2.0 * tau * f;
+                        }
+                        sys.rhs(t_new, &self.ytmp, &mut self.ydense);
+                        self.stats.rhs_evals += 2;
+                        for (fp, &f2) in self.fpost.iter_mut().zip(&self.ydense) {
+                            *fp = 2.0 * *fp - f2;
+                        }
                         if all_finite(&self.fpost) {
                             // would using the old-side derivative matter in the next step?
                             let rtol = self.opts.rtol;
@@ -1499,12 +1560,45 @@ impl Dop853 {
             self.h = h_next;
             reject = false;
             nonfinite = 0;
+            pullbacks = 0;
             forced = None;
             cap = None;
             if last {
                 return Ok(());
             }
         }
+    }
+
+    /// How far (in time) the end of the trial step must be pulled back so that its last stage
+    /// argument Y11 (still in `ytmp`) lies on the same side of every switching surface as the
+    /// step start: `(2·overshoot/|ġ|, k)` of the worst event function, `(0, 0)` if none crossed.
+    /// Needs `g_old` and `g_new` (at the trial end).
+    fn last_stage_overshoot<S: OdeSystem>(&mut self, sys: &S, t_new: f64, h: f64) -> (f64, usize) {
+        sys.events(t_new, &self.ytmp, &mut self.g_probe);
+        let tol = event_tol(t_new);
+        let mut m_max = 0.0f64;
+        let mut k_max = 0;
+        for (kk, ((&go, &gn), &gs)) in self
+            .g_old
+            .iter()
+            .zip(&self.g_new)
+            .zip(&self.g_probe)
+            .enumerate()
+        {
+            if crosses(go, gs) {
+                let slope = ((gn - go) / h).abs();
+                let m = if gs == 0.0 {
+                    tol
+                } else {
+                    2.0 * gs.abs() / slope
+                };
+                if m > m_max {
+                    m_max = m;
+                    k_max = kk;
+                }
+            }
+        }
+        (m_max, k_max)
     }
 
     /// One trial step of size `h` from (t, yold): stages 1..=11 into k, the new state into
@@ -1718,8 +1812,14 @@ mod tests {
             let (y, s) = run_osc(W1K, osc_opts(W1K, rtol), 0.01);
             let e = osc_err(W1K, 0.01, &y);
             assert!(e <= 20.0 * rtol, "rtol {rtol:e}: error {e:e}");
-            assert!(e >= 0.1 * rtol, "rtol {rtol:e}: error {e:e} suspiciously small");
-            assert!(e < prev / 100.0, "rtol {rtol:e}: {e:e} vs previous {prev:e}");
+            assert!(
+                e >= 0.1 * rtol,
+                "rtol {rtol:e}: error {e:e} suspiciously small"
+            );
+            assert!(
+                e < prev / 100.0,
+                "rtol {rtol:e}: {e:e} vs previous {prev:e}"
+            );
             assert!(s.stats().accepted > 10);
             prev = e;
         }
@@ -1739,7 +1839,10 @@ mod tests {
         let (e1, e2, e3) = (err(50), err(100), err(200));
         for (a, b) in [(e1, e2), (e2, e3)] {
             let p = (a / b).log2();
-            assert!((7.5..=8.5).contains(&p), "observed order {p} ({a:e} -> {b:e})");
+            assert!(
+                (7.5..=8.5).contains(&p),
+                "observed order {p} ({a:e} -> {b:e})"
+            );
         }
     }
 
@@ -1769,7 +1872,10 @@ mod tests {
         let (e1, e2, e3) = (dense_err(1e-4), dense_err(5e-5), dense_err(2.5e-5));
         for (a, b) in [(e1, e2), (e2, e3)] {
             let p = (a / b).log2();
-            assert!((7.5..=8.5).contains(&p), "dense local order {p} ({a:e} -> {b:e})");
+            assert!(
+                (7.5..=8.5).contains(&p),
+                "dense local order {p} ({a:e} -> {b:e})"
+            );
         }
     }
 
@@ -1797,17 +1903,27 @@ mod tests {
             assert_eq!(o, [d.y_new()[0], d.y_new()[1]]);
             prev_new = Some(o);
             worst_end = worst_end.max(osc_err(W1K, d.t_new(), &o));
-            // the polynomial itself is continuous at the endpoints
-            let eps = 1e-9 * d.h();
+            // the polynomial itself meets the endpoints (value and slope): at ε = 1e-7·h from
+            // an end it equals y ± ε·f up to O(ε²) and rounding
+            let eps = 1e-7 * d.h();
+            let scale = [1.0, W1K];
             d.eval(d.t_new() - eps, &mut o);
             for i in 0..2 {
-                let sc = d.y_new()[i].abs().max(if i == 0 { 1.0 } else { W1K });
-                assert!((o[i] - d.y_new()[i]).abs() <= 1e-12 * sc);
+                let lin = d.y_new()[i] - eps * d.f_new()[i];
+                assert!(
+                    (o[i] - lin).abs() <= 1e-14 * scale[i],
+                    "end {i}: {}",
+                    o[i] - lin
+                );
             }
             d.eval(d.t_old() + eps, &mut o);
             for i in 0..2 {
-                let sc = d.y_old()[i].abs().max(if i == 0 { 1.0 } else { W1K });
-                assert!((o[i] - d.y_old()[i]).abs() <= 1e-12 * sc);
+                let lin = d.y_old()[i] + eps * d.f_old()[i];
+                assert!(
+                    (o[i] - lin).abs() <= 1e-14 * scale[i],
+                    "start {i}: {}",
+                    o[i] - lin
+                );
             }
             if npts < 100 {
                 let th = (0.137 + 0.618_034 * npts as f64).fract().clamp(0.05, 0.95);
@@ -1820,7 +1936,10 @@ mod tests {
         .unwrap();
         assert_eq!(npts, 100, "need at least 100 steps");
         assert!(worst <= 20.0 * rtol, "dense error {worst:e}");
-        assert!(worst <= 2.0 * worst_end, "{worst:e} vs endpoint errors {worst_end:e}");
+        assert!(
+            worst <= 2.0 * worst_end,
+            "{worst:e} vs endpoint errors {worst_end:e}"
+        );
     }
 
     /// Duffing oscillator with forcing (explicitly time dependent, nonlinear).
@@ -1832,7 +1951,8 @@ mod tests {
         fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
             let w = 2.0 * PI * 50.0;
             d[0] = y[1];
-            d[1] = -0.1 * w * y[1] - w * w * (y[0] + y[0] * y[0] * y[0]) + w * w * (1.3 * w * t).cos();
+            d[1] =
+                -0.1 * w * y[1] - w * w * (y[0] + y[0] * y[0] * y[0]) + w * w * (1.3 * w * t).cos();
         }
     }
 
@@ -1855,8 +1975,10 @@ mod tests {
             let mut s = Dop853::new(2, duffing_opts()).unwrap();
             let (mut t, mut y) = (0.0, [0.1, 0.0]);
             let mut times = Vec::new();
-            s.integrate(&Duffing, &mut t, &mut y, 0.1234567, |d| times.push(d.t_new()))
-                .unwrap();
+            s.integrate(&Duffing, &mut t, &mut y, 0.1234567, |d| {
+                times.push(d.t_new())
+            })
+            .unwrap();
             assert_eq!(t, 0.1234567);
             assert_eq!(*times.last().unwrap(), 0.1234567);
             let (t1, y1, st) = (t, y, s.save_state());
@@ -2011,7 +2133,13 @@ mod tests {
 
     /// Run the dead-zone system; returns final state, solver and the event-flagged step ends,
     /// keeping only the last of each cluster of flags closer than 1e-6 s (refinements).
-    fn run_dz(sys: &DeadZone, v0: f64, rtol: f64, events: bool, tend: f64) -> ([f64; 2], Dop853, Vec<f64>) {
+    fn run_dz(
+        sys: &DeadZone,
+        v0: f64,
+        rtol: f64,
+        events: bool,
+        tend: f64,
+    ) -> ([f64; 2], Dop853, Vec<f64>) {
         let mut s = Dop853::new(2, dz_opts(rtol, events)).unwrap();
         let (mut t, mut y) = (0.0, [0.0, v0]);
         let mut flags: Vec<f64> = Vec::new();
@@ -2031,28 +2159,320 @@ mod tests {
         (y, s, flags)
     }
 
+    /// Test 5a: dead zone without damping (f continuous, kinks at |x| = b). The energy is
+    /// conserved analytically; with event location the steps end at the kinks and the error is
+    /// at the tolerance level, without it the kinked steps pass the error test with
+    /// O(h·ω²·δ) errors. The located event times match the analytic ones (free flight: x linear
+    /// in t inside the gap) to 1e-10.
     #[test]
-    fn explore() {
-        let sys = DeadZone { w: W1K, b: 1e-4, c: 0.0 };
-        let v0 = 0.1;
-        let e0 = 0.5 * v0 * v0;
-        for ev in [false, true] {
-            for rtol in [1e-6, 1e-8, 1e-10] {
-                let (y, s, flags) = run_dz(&sys, v0, rtol, ev, 0.01);
-                let de = (sys.energy(&y) - e0).abs() / e0;
-                let an = sys.crossings(v0, 0.01);
-                let md = flags.iter().zip(&an).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                println!("ev {ev} rtol {rtol:e}: dE {de:e} flags {} an {} maxdt {md:e} {:?}", flags.len(), an.len(), s.stats());
+    fn dead_zone_events_energy_and_times() {
+        // generic parameters, and a case whose crossings fall exactly on max_step multiples
+        for (b, v0) in [(1.13e-4, 0.0937), (1e-4, 0.1)] {
+            let sys = DeadZone { w: W1K, b, c: 0.0 };
+            let e0 = 0.5 * v0 * v0;
+            let tend = 0.01;
+            let an = sys.crossings(v0, tend);
+            assert!(an.len() >= 6);
+            let rtol = 1e-10;
+            let (y_ev, s_ev, flags) = run_dz(&sys, v0, rtol, true, tend);
+            let (y_no, s_no, _) = run_dz(&sys, v0, rtol, false, tend);
+            let de_ev = (sys.energy(&y_ev) - e0).abs() / e0;
+            let de_no = (sys.energy(&y_no) - e0).abs() / e0;
+            assert!(de_ev < 1e3 * rtol, "energy error with events {de_ev:e}");
+            assert!(de_ev * 30.0 < de_no, "with {de_ev:e} vs without {de_no:e}");
+            assert_eq!(flags.len(), an.len(), "{flags:?} vs {an:?}");
+            for (f, a) in flags.iter().zip(&an) {
+                assert!((f - a).abs() <= 1e-10, "event at {f} vs analytic {a}");
+            }
+            assert!(s_ev.stats().events as usize >= an.len());
+            assert_eq!(s_no.stats().events, 0);
+        }
+    }
+
+    /// Test 5b: contact-only damping makes f discontinuous at the contact changes. Event
+    /// location (with the post-event derivative from the new side) still matches the analytic
+    /// crossing times and needs far fewer rejected steps than stepping blindly over the jumps.
+    #[test]
+    fn dead_zone_with_contact_damping_events() {
+        let sys = DeadZone {
+            w: W1K,
+            b: 1.13e-4,
+            c: 0.1 * W1K,
+        };
+        let v0 = 0.0937;
+        let tend = 0.01;
+        let an = sys.crossings(v0, tend);
+        assert!(an.len() >= 4);
+        for rtol in [1e-7, 1e-10] {
+            let (_, s_ev, flags) = run_dz(&sys, v0, rtol, true, tend);
+            let (_, s_no, _) = run_dz(&sys, v0, rtol, false, tend);
+            assert_eq!(flags.len(), an.len(), "{flags:?} vs {an:?}");
+            for (f, a) in flags.iter().zip(&an) {
+                assert!(
+                    (f - a).abs() <= 1e-10,
+                    "rtol {rtol:e}: event at {f} vs analytic {a}"
+                );
+            }
+            assert!(
+                2 * s_ev.stats().rejected < s_no.stats().rejected,
+                "{:?} vs {:?}",
+                s_ev.stats(),
+                s_no.stats()
+            );
+        }
+    }
+
+    /// Events do not disturb the landing on t_end, also across many short calls, and are
+    /// deterministic (including save/restore with event state).
+    #[test]
+    fn events_with_short_calls_land_exactly() {
+        let sys = DeadZone {
+            w: W1K,
+            b: 1.13e-4,
+            c: 0.1 * W1K,
+        };
+        let run = |split: u32| {
+            let mut s = Dop853::new(2, dz_opts(1e-9, true)).unwrap();
+            let (mut t, mut y) = (0.0, [0.0, 0.0937]);
+            let mut flags = Vec::new();
+            for i in 1..=split {
+                let te = 0.006 * i as f64 / split as f64;
+                s.integrate(&sys, &mut t, &mut y, te, |d| {
+                    if d.event().is_some() {
+                        flags.push(d.t_new());
+                    }
+                })
+                .unwrap();
+                assert_eq!(t.to_bits(), te.to_bits());
+            }
+            (y, flags, s)
+        };
+        let (y1, f1, _) = run(1);
+        let (y2, f2, _) = run(600);
+        let (y3, f3, _) = run(600);
+        assert_eq!(y2.map(f64::to_bits), y3.map(f64::to_bits));
+        assert_eq!(f2, f3);
+        assert!((y1[0] - y2[0]).abs() < 1e-12 && (y1[1] - y2[1]).abs() < 1e-8);
+        let an = sys.crossings(0.0937, 0.006);
+        for a in an {
+            assert!(f1.iter().any(|f| (f - a).abs() < 1e-10));
+            assert!(f2.iter().any(|f| (f - a).abs() < 1e-10));
+        }
+    }
+
+    /// Oscillator whose RHS returns NaN for t > t_bad.
+    struct NanAfter {
+        t_bad: f64,
+    }
+    impl OdeSystem for NanAfter {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+            Osc { w: W1K }.rhs(t, y, d);
+            if t > self.t_bad {
+                d[1] = f64::NAN;
             }
         }
-        let sys = DeadZone { w: W1K, b: 1e-4, c: 0.1 * W1K };
-        for ev in [false, true] {
-            for rtol in [1e-6, 1e-8, 1e-10] {
-                let (_y, s, flags) = run_dz(&sys, v0, rtol, ev, 0.01);
-                let an = sys.crossings(v0, 0.01);
-                let md = flags.iter().zip(&an).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                println!("DAMP ev {ev} rtol {rtol:e}: flags {} an {} maxdt {md:e} {:?}", flags.len(), an.len(), s.stats());
+    }
+
+    /// Test 6a: NaN from the RHS yields an error and leaves (t, y) at the last accepted point.
+    #[test]
+    fn nan_rhs_is_an_error_and_keeps_last_accepted_point() {
+        for min_step in [0.0, 1e-9] {
+            let mut o = osc_opts(W1K, 1e-9);
+            o.min_step = min_step;
+            let mut s = Dop853::new(2, o).unwrap();
+            let (mut t, mut y) = (0.0, [1.0, 0.0]);
+            let mut last = (0.0, [1.0, 0.0]);
+            let r = s.integrate(&NanAfter { t_bad: 0.004 }, &mut t, &mut y, 0.01, |d| {
+                last = (d.t_new(), [d.y_new()[0], d.y_new()[1]]);
+            });
+            match r {
+                Err(SolverError::NonFinite { t: te, component }) => {
+                    assert_eq!(te, t);
+                    assert_eq!(component, 1);
+                }
+                other => panic!("unexpected {other:?}"),
             }
+            assert!(t <= 0.004 && t > 0.0039, "t = {t}");
+            assert_eq!(t, last.0);
+            assert_eq!(y, last.1);
+            assert!(y.iter().all(|v| v.is_finite()));
+            assert!(osc_err(W1K, t, &y) < 1e-7);
         }
+        // non-finite initial state or initial derivative
+        let mut s = Dop853::new(2, osc_opts(W1K, 1e-9)).unwrap();
+        let (mut t, mut y) = (0.0, [f64::NAN, 0.0]);
+        let r = s.integrate(&Osc { w: W1K }, &mut t, &mut y, 1.0, |_| {});
+        assert_eq!(
+            r,
+            Err(SolverError::NonFinite {
+                t: 0.0,
+                component: 0
+            })
+        );
+        let (mut t, mut y) = (0.005, [1.0, 0.0]);
+        let r = s.integrate(&NanAfter { t_bad: 0.004 }, &mut t, &mut y, 1.0, |_| {});
+        assert_eq!(
+            r,
+            Err(SolverError::NonFinite {
+                t: 0.005,
+                component: 1
+            })
+        );
+        assert_eq!((t, y), (0.005, [1.0, 0.0]));
+    }
+
+    /// Test 6b: invalid options and arguments are refused.
+    #[test]
+    fn invalid_options_are_refused() {
+        let good = osc_opts(W1K, 1e-8);
+        assert!(Dop853::new(2, good.clone()).is_ok());
+        let mut bad = Vec::new();
+        for rtol in [0.0, -1e-6, f64::NAN, f64::INFINITY] {
+            bad.push(SolverOptions {
+                rtol,
+                ..good.clone()
+            });
+        }
+        for atol in [
+            vec![1e-8],
+            vec![1e-8, 0.0],
+            vec![1e-8, f64::NAN],
+            vec![-1.0, 1.0],
+        ] {
+            bad.push(SolverOptions {
+                atol,
+                ..good.clone()
+            });
+        }
+        for max_step in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            bad.push(SolverOptions {
+                max_step,
+                ..good.clone()
+            });
+        }
+        for min_step in [-1e-9, 2.0, f64::NAN] {
+            bad.push(SolverOptions {
+                min_step,
+                ..good.clone()
+            });
+        }
+        for h0 in [0.0, -1e-6, f64::NAN] {
+            bad.push(SolverOptions {
+                initial_step: Some(h0),
+                ..good.clone()
+            });
+        }
+        bad.push(SolverOptions {
+            max_steps_per_call: 0,
+            ..good.clone()
+        });
+        for o in bad {
+            assert!(
+                matches!(
+                    Dop853::new(2, o.clone()),
+                    Err(SolverError::InvalidOptions(_))
+                ),
+                "accepted {o:?}"
+            );
+        }
+        assert!(matches!(
+            Dop853::new(
+                0,
+                SolverOptions {
+                    atol: vec![],
+                    ..good.clone()
+                }
+            ),
+            Err(SolverError::InvalidOptions(_))
+        ));
+
+        let mut s = Dop853::new(2, good.clone()).unwrap();
+        assert!(s.set_rtol(-1.0).is_err());
+        assert!(s.set_rtol(1e-10).is_ok());
+        assert_eq!(s.options().rtol, 1e-10);
+        assert!(s
+            .set_controller(ControllerParams {
+                safe: 1.5,
+                ..Default::default()
+            })
+            .is_err());
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        assert!(matches!(
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y, -1.0, |_| {}),
+            Err(SolverError::InvalidTime { .. })
+        ));
+        let mut y3 = [1.0, 0.0, 0.0];
+        assert!(matches!(
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y3, 1.0, |_| {}),
+            Err(SolverError::DimensionMismatch { .. })
+        ));
+        let mut st = s.save_state();
+        st.fsal_valid = true;
+        st.fsal_y = vec![0.0; 3];
+        assert!(matches!(
+            s.restore_state(&st),
+            Err(SolverError::InvalidState(_))
+        ));
+        // t_end == t is a no-op
+        s.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.0, |_| {
+            panic!("no step expected")
+        })
+        .unwrap();
+        assert_eq!(s.stats(), &SolverStats::default());
+    }
+
+    /// The step guard stops at the last accepted point.
+    #[test]
+    fn too_many_steps_keeps_last_accepted_point() {
+        let mut o = osc_opts(W1K, 1e-9);
+        o.max_steps_per_call = 5;
+        let mut s = Dop853::new(2, o).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        let mut last = (0.0, [1.0, 0.0]);
+        let r = s.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.01, |d| {
+            last = (d.t_new(), [d.y_new()[0], d.y_new()[1]]);
+        });
+        assert_eq!(r, Err(SolverError::TooManySteps { t }));
+        assert_eq!((t, y), last);
+        assert!(s.stats().accepted + s.stats().rejected <= 5);
+        // continuing works and is consistent with a run that never stopped
+        let mut o = osc_opts(W1K, 1e-9);
+        o.max_steps_per_call = 1_000_000;
+        let mut s2 = Dop853::new(2, o).unwrap();
+        s2.restore_state(&s.save_state()).unwrap();
+        s2.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.01, |_| {})
+            .unwrap();
+        assert!(osc_err(W1K, 0.01, &y) <= 20.0 * 1e-9);
+    }
+
+    /// reset() forgets the step size and the FSAL derivative (so a changed f is seen at once).
+    #[test]
+    fn reset_forgets_history() {
+        let mut s = Dop853::new(2, osc_opts(W1K, 1e-8)).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        s.integrate(&Osc { w: W1K }, &mut t, &mut y, 0.001, |_| {})
+            .unwrap();
+        assert!(s.next_step() > 0.0);
+        let before = s.stats().clone();
+        s.reset();
+        assert_eq!(s.next_step(), 0.0);
+        assert_eq!(s.stats(), &before);
+        let st = s.save_state();
+        assert!(!st.fsal_valid && st.fsal_f.is_empty() && st.h == 0.0);
+        // same (t, y) but a different f: without reset the stale FSAL derivative would be used
+        let w2 = 2.0 * W1K;
+        s.integrate(&Osc { w: w2 }, &mut t, &mut y, 0.002, |_| {})
+            .unwrap();
+        let st = s.stats();
+        let (acc, rej) = (st.accepted - before.accepted, st.rejected - before.rejected);
+        assert_eq!(st.rhs_evals - before.rhs_evals, 2 + 12 * acc + 11 * rej);
+        // exact: phase ω·0.001 then 2ω·0.001 from (x, v) at 0.001
+        let (x1, v1) = ((W1K * 0.001).cos(), -W1K * (W1K * 0.001).sin());
+        let tau = 0.001;
+        let xe = x1 * (w2 * tau).cos() + v1 / w2 * (w2 * tau).sin();
+        assert!((y[0] - xe).abs() < 1e-6, "{} vs {xe}", y[0]);
     }
 }
