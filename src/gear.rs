@@ -167,13 +167,54 @@ pub fn contact_line_harmonics(
     for m in 0..M {
         let xi = m as f64 / M as f64;
         let l = length(xi) / mean;
+        let (s1, c1) = (2.0 * PI * xi).sin_cos();
+        let (mut c, mut s) = (c1, s1);
         for j in 0..j_max {
-            let arg = 2.0 * PI * (j + 1) as f64 * xi;
-            a[j] += 2.0 * l * arg.cos() / M as f64;
-            b[j] += 2.0 * l * arg.sin() / M as f64;
+            a[j] += 2.0 * l * c / M as f64;
+            b[j] += 2.0 * l * s / M as f64;
+            let cn = c * c1 - s * s1;
+            s = s * c1 + c * s1;
+            c = cn;
         }
     }
     (Harmonics { a, b }, mean)
+}
+
+/// sin and cos of 2π·x for x in cycles, to ~1 ulp, without a libm call: the argument is
+/// reduced exactly in cycles (x − round(4x)/4 ∈ [−1/8, 1/8]) and the Taylor series of degree
+/// 17/16 is summed (truncation < 1e-17 on |2πr| ≤ π/4). Deterministic and branch-light; used
+/// on the integrator's hot path for the mesh phase (§4.4).
+#[inline(always)]
+pub fn sin_cos_cycles(x: f64) -> (f64, f64) {
+    // round to nearest quarter cycle without libm: |x| is bounded (mesh cycles of one run)
+    let q4 = 4.0 * x;
+    let qi = if q4 >= 0.0 { (q4 + 0.5) as i64 } else { (q4 - 0.5) as i64 };
+    let r = 2.0 * PI * (x - qi as f64 * 0.25);
+    let r2 = r * r;
+    // sin r = r (1 - r²/3! + r⁴/5! - ...), cos r = 1 - r²/2! + r⁴/4! - ...
+    let s = r
+        * (1.0
+            + r2 * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0
+                        + r2 * (1.0 / 362880.0
+                            + r2 * (-1.0 / 39916800.0
+                                + r2 * (1.0 / 6227020800.0
+                                    + r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0)))))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40320.0
+                        + r2 * (-1.0 / 3628800.0
+                            + r2 * (1.0 / 479001600.0
+                                + r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0))))))));
+    match qi.rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
 }
 
 /// Fractional part in [0, 1).
@@ -401,6 +442,23 @@ mod tests {
             assert!((g.harmonics_sp.b[j] - b_sp[j]).abs() < 6e-6, "B_sp{}: {:?}", j + 1, g.harmonics_sp);
             assert!((g.harmonics_rp.a[j] - a_rp[j]).abs() < 6e-6, "A_rp{}: {:?}", j + 1, g.harmonics_rp);
             assert!((g.harmonics_rp.b[j] - b_rp[j]).abs() < 6e-6, "B_rp{}: {:?}", j + 1, g.harmonics_rp);
+        }
+    }
+
+    #[test]
+    fn fast_sin_cos_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in -20000..20000 {
+            let x = i as f64 * 0.0123456789 + 1e-3;
+            let (s, c) = sin_cos_cycles(x);
+            let (s0, c0) = (2.0 * PI * x).sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        // libm itself carries the rounding of 2πx (|2πx| up to 1.6e3): compare to 1e-12
+        assert!(worst < 1e-12, "{worst:e}");
+        for x in [0.0, 0.125, 0.25, 0.5, -0.25, 0.75, 1.0] {
+            let (s, c) = sin_cos_cycles(x);
+            assert!((s * s + c * c - 1.0).abs() < 4e-16);
         }
     }
 

@@ -12,7 +12,7 @@
 //! the rigid-reference wheel speed ω_ref, the external work W, (the lagged motor torque when
 //! `motor_torque_lag_s` > 0), and for §15 the body speed ω_v and the tyre deflection u.
 
-use crate::gear::{frac, GearSet};
+use crate::gear::{sin_cos_cycles, GearSet};
 use crate::params::{ParamError, Params};
 use crate::shaper::Shaper;
 use crate::solver::OdeSystem;
@@ -201,10 +201,13 @@ pub struct Model {
     pub harm_s: [(f64, f64); MAX_HARMONICS],
     /// Scaled harmonics, ring mesh.
     pub harm_r: [(f64, f64); MAX_HARMONICS],
-    /// (cos, sin) of 2πγ_sn.
-    pub rot_s: [(f64, f64); MAX_PLANETS],
-    /// (cos, sin) of 2π(γ_rn + γ_rs).
-    pub rot_r: [(f64, f64); MAX_PLANETS],
+    /// Per-planet harmonic coefficients of the sun mesh: k_sn/k̄ = 1 + Σ_j (P_nj cos jθ_s + Q_nj sin jθ_s)
+    /// with θ_s = z_s(φ_s − φ_c), i.e. (A_j, B_j) rotated by the phase 2πjγ_sn (§4.4).
+    pub pq_s: [[(f64, f64); MAX_HARMONICS]; MAX_PLANETS],
+    /// Same for the ring mesh with θ_r = z_r(φ_c − φ_r) and phase 2πj(γ_rn + γ_rs).
+    pub pq_r: [[(f64, f64); MAX_HARMONICS]; MAX_PLANETS],
+    /// 1/J_s, 1/J_r, 1/J_c, 1/J_p, 1/J_w, 1/J_eq, 1/i0 (hot-path reciprocals).
+    inv: Inverses,
     /// Brake B1 stiffness and damping.
     pub k_b1: f64,
     /// c_B1 = 2 ζ √(k_B1 J_r).
@@ -221,6 +224,18 @@ pub struct Model {
     pub lag: f64,
     /// Initial wheel (or body) speed [rad/s].
     pub omega_wheel0: f64,
+}
+
+/// Reciprocals used on the hot path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Inverses {
+    sun: f64,
+    ring: f64,
+    carrier: f64,
+    planet: f64,
+    wheel: f64,
+    eq: f64,
+    i0: f64,
 }
 
 /// Dead zone κ(δ) of §4.2 and whether the mesh is in contact.
@@ -302,14 +317,31 @@ impl Model {
             harm_s[j] = (sc * gear.harmonics_sp.a[j], sc * gear.harmonics_sp.b[j]);
             harm_r[j] = (sc * gear.harmonics_rp.a[j], sc * gear.harmonics_rp.b[j]);
         }
-        let mut rot_s = [(1.0, 0.0); MAX_PLANETS];
-        let mut rot_r = [(1.0, 0.0); MAX_PLANETS];
+        // term A cos j(θ − φ) + B sin j(θ − φ) = (A cos jφ − B sin jφ) cos jθ + (A sin jφ + B cos jφ) sin jθ
+        let rotate = |h: &[(f64, f64); MAX_HARMONICS], phase: f64| {
+            let mut pq = [(0.0, 0.0); MAX_HARMONICS];
+            for j in 0..n_harm {
+                let (sj, cj) = (2.0 * PI * (j + 1) as f64 * phase).sin_cos();
+                let (a, b) = h[j];
+                pq[j] = (a * cj - b * sj, a * sj + b * cj);
+            }
+            pq
+        };
+        let mut pq_s = [[(0.0, 0.0); MAX_HARMONICS]; MAX_PLANETS];
+        let mut pq_r = [[(0.0, 0.0); MAX_HARMONICS]; MAX_PLANETS];
         for i in 0..n {
-            let a = 2.0 * PI * gear.phase_sun[i];
-            rot_s[i] = (a.cos(), a.sin());
-            let b = 2.0 * PI * (gear.phase_ring[i] + gear.phase_ring_sun);
-            rot_r[i] = (b.cos(), b.sin());
+            pq_s[i] = rotate(&harm_s, gear.phase_sun[i]);
+            pq_r[i] = rotate(&harm_r, gear.phase_ring[i] + gear.phase_ring_sun);
         }
+        let inv = Inverses {
+            sun: 1.0 / j_sun,
+            ring: 1.0 / j_ring,
+            carrier: 1.0 / j_carrier,
+            planet: 1.0 / j_planet,
+            wheel: 1.0 / j_wheel,
+            eq: 1.0 / j_eq,
+            i0: 1.0 / i0,
+        };
         let nq = 4 + n + usize::from(compliance.is_some());
         let mut dim = 2 * nq + 2;
         let lag = if p.motor_torque_lag_s > 0.0 {
@@ -365,8 +397,9 @@ impl Model {
             n_harm,
             harm_s,
             harm_r,
-            rot_s,
-            rot_r,
+            pq_s,
+            pq_r,
+            inv,
             k_b1,
             c_b1: 2.0 * p.brake_B1_damping_ratio * (k_b1 * j_ring).sqrt(),
             k_w: p.output_shaft_stiffness_Nm_per_rad,
@@ -403,7 +436,7 @@ impl Model {
     /// Motor torque command (shaper, then the motor envelope) and its rate.
     #[inline(always)]
     fn motor_command(&self, t: f64, t_branch: f64, omega_sun: f64, b: &Braking) -> (f64, f64) {
-        let (cmd, dcmd) = self.shaper.command(t, t_branch, self.t0, self.t_md, b.t_reg, b.dt_reg);
+        let (cmd, dcmd) = self.shaper_torque(t, t_branch, omega_sun, b);
         let lo = -self.vehicle.regen_limit(omega_sun);
         let hi = self.vehicle.drive_limit(omega_sun);
         if cmd < lo {
@@ -415,16 +448,26 @@ impl Model {
         }
     }
 
-    /// Stiffness factors 1 + Σ_j (A_j cos jθ + B_j sin jθ) for one mesh angle (cos θ, sin θ).
+    /// cos jθ, sin jθ for j = 1..J from (cos θ, sin θ) by the angle-addition recurrence.
     #[inline(always)]
-    fn stiffness_factor(&self, c1: f64, s1: f64, harm: &[(f64, f64); MAX_HARMONICS]) -> f64 {
-        let mut f = 1.0;
+    fn powers<const J: usize>(c1: f64, s1: f64) -> [(f64, f64); MAX_HARMONICS] {
+        let mut p = [(0.0, 0.0); MAX_HARMONICS];
         let (mut c, mut s) = (c1, s1);
-        for &(a, b) in harm.iter().take(self.n_harm) {
-            f += a * c + b * s;
+        for pj in p.iter_mut().take(J) {
+            *pj = (c, s);
             let cn = c * c1 - s * s1;
             s = s * c1 + c * s1;
             c = cn;
+        }
+        p
+    }
+
+    /// 1 + Σ_j (P_j cos jθ + Q_j sin jθ) (§4.4).
+    #[inline(always)]
+    fn stiffness_factor<const J: usize>(pw: &[(f64, f64); MAX_HARMONICS], pq: &[(f64, f64); MAX_HARMONICS]) -> f64 {
+        let mut f = 1.0;
+        for j in 0..J {
+            f += pq[j].0 * pw[j].0 + pq[j].1 * pw[j].1;
         }
         f
     }
@@ -432,7 +475,23 @@ impl Model {
     /// Evaluates the right-hand side at (t, y); the piecewise inputs take their branch from
     /// `t_branch` (equal to t except at breakpoints). Fills `out` with the internals.
     #[inline(always)]
-    pub fn eval(&self, t: f64, t_branch: f64, y: &[f64], dy: &mut [f64], out: &mut Internals) {
+    pub fn eval<const FULL: bool>(&self, t: f64, t_branch: f64, y: &[f64], dy: &mut [f64], out: &mut Internals) {
+        // the number of stiffness harmonics is a compile-time constant of the hot loop
+        match self.n_harm {
+            0 => self.eval_j::<FULL, 0>(t, t_branch, y, dy, out),
+            1 => self.eval_j::<FULL, 1>(t, t_branch, y, dy, out),
+            2 => self.eval_j::<FULL, 2>(t, t_branch, y, dy, out),
+            3 => self.eval_j::<FULL, 3>(t, t_branch, y, dy, out),
+            4 => self.eval_j::<FULL, 4>(t, t_branch, y, dy, out),
+            5 => self.eval_j::<FULL, 5>(t, t_branch, y, dy, out),
+            6 => self.eval_j::<FULL, 6>(t, t_branch, y, dy, out),
+            7 => self.eval_j::<FULL, 7>(t, t_branch, y, dy, out),
+            _ => self.eval_j::<FULL, MAX_HARMONICS>(t, t_branch, y, dy, out),
+        }
+    }
+
+    #[inline(always)]
+    fn eval_j<const FULL: bool, const J: usize>(&self, t: f64, t_branch: f64, y: &[f64], dy: &mut [f64], out: &mut Internals) {
         let l = &self.layout;
         let n = l.n;
         let nq = l.nq;
@@ -447,13 +506,13 @@ impl Model {
         let e_w = q[ew];
         let de_w = qd[ew];
         let w_s = de_s + (1.0 + self.rho) * w_c;
-        let w_w = de_w + w_c / self.i0;
+        let w_w = de_w + w_c * self.inv.i0;
 
         // mesh angles (§4.4): z_s (φ_s − φ_c) = z_s e_s + z_r φ_c; z_r (φ_c − φ_r)
-        let th_s = 2.0 * PI * frac((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) / (2.0 * PI));
-        let th_r = 2.0 * PI * frac(self.gear.z_ring * (phi_c - phi_r) / (2.0 * PI));
-        let (ss, cs) = th_s.sin_cos();
-        let (sr, cr) = th_r.sin_cos();
+        let (ss, cs) = sin_cos_cycles((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI));
+        let (sr, cr) = sin_cos_cycles(self.gear.z_ring * (phi_c - phi_r) * (0.5 / PI));
+        let pw_s = Self::powers::<J>(cs, ss);
+        let pw_r = Self::powers::<J>(cr, sr);
 
         let mut sum_fs = 0.0;
         let mut sum_fr = 0.0;
@@ -468,10 +527,8 @@ impl Model {
             let dd_s = rbs * de_s + rbp * de_p;
             let dd_r = rbr * w_r - rbp * de_p;
             // stiffness (§4.4): angle 2π(ξ) = θ − 2πγ
-            let (ca, sa) = self.rot_s[i];
-            let k_s = self.k_sp * self.stiffness_factor(cs * ca + ss * sa, ss * ca - cs * sa, &self.harm_s);
-            let (cb, sb) = self.rot_r[i];
-            let k_r = self.k_rp * self.stiffness_factor(cr * cb + sr * sb, sr * cb - cr * sb, &self.harm_r);
+            let k_s = self.k_sp * Self::stiffness_factor::<J>(&pw_s, &self.pq_s[i]);
+            let k_r = self.k_rp * Self::stiffness_factor::<J>(&pw_r, &self.pq_r[i]);
             // backlash (§4.2) and contact-only damping (§4.5)
             let (ks, in_s) = dead_zone(d_s, self.db_s);
             let (kr, in_r) = dead_zone(d_r, self.db_r);
@@ -481,13 +538,17 @@ impl Model {
             sum_fr += f_r;
             sum_carrier += (rbs + rbp) * f_s + (rbr - rbp) * f_r;
             // planet (§5): J_p φ̈_p = −r_bp F_s + r_bp F_r
-            out.acc_planet[i] = rbp * (f_r - f_s) / self.j_planet;
-            out.delta_s[i] = d_s;
-            out.delta_r[i] = d_r;
-            out.f_s[i] = f_s;
-            out.f_r[i] = f_r;
-            out.k_s[i] = k_s;
-            out.k_r[i] = k_r;
+            let acc_p = rbp * (f_r - f_s) * self.inv.planet;
+            dy[nq + Layout::EP + i] = acc_p;
+            if FULL {
+                out.acc_planet[i] = acc_p;
+                out.delta_s[i] = d_s;
+                out.delta_r[i] = d_r;
+                out.f_s[i] = f_s;
+                out.f_r[i] = f_r;
+                out.k_s[i] = k_s;
+                out.k_r[i] = k_r;
+            }
         }
 
         // vehicle side
@@ -496,19 +557,21 @@ impl Model {
             (Some(_), Some(b)) => (y[b], self.vehicle.wheel_radius * y[b]),
             _ => (w_w, v_wheel),
         };
-        let braking = self.vehicle.braking(t, t_branch, w_s);
+        let mut braking = self.vehicle.braking(t, t_branch, w_s);
         let (t_cmd, dt_cmd) = self.motor_command(t, t_branch, w_s, &braking);
         let (t_m, dt_m) = match l.lag {
             Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
             None => (t_cmd, dt_cmd),
         };
+        // hydraulic fill of the shaped torque (src/shaper.rs)
+        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
         let (t_res, _) = self.vehicle.resistance(v_body);
         // output shaft (§5): T_sh = k_w(φ_c − i0 φ_w) + c_w(φ̇_c − i0 φ̇_w) = −i0 (k_w e_w + c_w ė_w)
         let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);
 
-        let acc_sun = (t_m - rbs * sum_fs) / self.j_sun;
-        let acc_ring = (-rbr * sum_fr - self.k_b1 * phi_r - self.c_b1 * w_r) / self.j_ring;
-        let acc_carrier = (sum_carrier - t_sh) / self.j_carrier;
+        let acc_sun = (t_m - rbs * sum_fs) * self.inv.sun;
+        let acc_ring = (-rbr * sum_fr - self.k_b1 * phi_r - self.c_b1 * w_r) * self.inv.ring;
+        let acc_carrier = (sum_carrier - t_sh) * self.inv.carrier;
 
         let mut work_rate;
         let acc_wheel;
@@ -531,16 +594,18 @@ impl Model {
                 dy[l.rate(eh)] = acc_hub - acc_wheel;
                 dy[ib] = acc_body;
                 dy[ib + 1] = du;
-                out.t_hs = t_hs;
-                out.f_x = f_x;
-                out.du = du;
-                out.acc_body = acc_body;
-                out.acc_hub = acc_hub;
+                if FULL {
+                    out.t_hs = t_hs;
+                    out.f_x = f_x;
+                    out.du = du;
+                    out.acc_body = acc_body;
+                    out.acc_hub = acc_hub;
+                }
                 work_rate = t_m * w_s - braking.t_hyd_front * w_hub - (t_res + braking.t_hyd_rear) * omega_body;
             }
             _ => {
                 let t_d = t_res + braking.t_hyd;
-                acc_wheel = (self.i0 * t_sh - t_d) / self.j_wheel;
+                acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
                 work_rate = t_m * w_s - t_d * w_w;
             }
         }
@@ -551,13 +616,14 @@ impl Model {
         // rigid reference (§8, §16.7): same commands, power cap and resistance at its own speed
         let w_ref = y[l.w_ref];
         let w_s_ref = w_ref * self.i_tot;
-        let b_ref = self.vehicle.braking(t, t_branch, w_s_ref);
-        let (t_m_ref, _) = match l.lag {
+        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref);
+        let (t_m_ref, dt_m_ref) = match l.lag {
             Some(_) => (t_m, 0.0),
             None => self.motor_command(t, t_branch, w_s_ref, &b_ref),
         };
+        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
         let (t_res_ref, _) = self.vehicle.resistance(self.vehicle.wheel_radius * w_ref);
-        let acc_ref = (self.i_tot * t_m_ref - t_res_ref - b_ref.t_hyd) / self.j_eq;
+        let acc_ref = (self.i_tot * t_m_ref - t_res_ref - b_ref.t_hyd) * self.inv.eq;
 
         // positions' rates
         dy[..nq].copy_from_slice(qd);
@@ -565,14 +631,17 @@ impl Model {
         dy[nq + Layout::ES] = acc_sun - (1.0 + self.rho) * acc_carrier;
         dy[nq + Layout::PR] = acc_ring;
         dy[nq + Layout::PC] = acc_carrier;
-        for i in 0..n {
-            dy[nq + Layout::EP + i] = out.acc_planet[i] + self.kappa_p * acc_carrier;
+        for d in dy[nq + Layout::EP..nq + Layout::EP + n].iter_mut() {
+            *d += self.kappa_p * acc_carrier;
         }
-        dy[nq + ew] = acc_wheel - acc_carrier / self.i0;
+        dy[nq + ew] = acc_wheel - acc_carrier * self.inv.i0;
         dy[l.w_ref] = acc_ref;
         dy[l.work] = work_rate;
         if let Some(il) = l.lag {
             dy[il] = dt_m;
+        }
+        if !FULL {
+            return;
         }
         out.t_m = t_m;
         out.t_cmd = t_cmd;
@@ -735,7 +804,7 @@ impl OdeSystem for Segment<'_> {
     #[inline]
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let mut out = Internals::default();
-        self.model.eval(t, self.t_branch, y, dydt, &mut out);
+        self.model.eval::<false>(t, self.t_branch, y, dydt, &mut out);
     }
     fn n_events(&self) -> usize {
         if self.events {
@@ -789,7 +858,7 @@ mod tests {
             y[m.layout.ew()] = -t_sh / (m.i0 * m.k_w);
             let mut dy = vec![0.0; m.layout.dim];
             let mut out = Internals::default();
-            m.eval(0.1, 0.1, &y, &mut dy, &mut out);
+            m.eval::<true>(0.1, 0.1, &y, &mut dy, &mut out);
             for i in 0..n as usize {
                 assert!((out.f_s[i] - f).abs() < 1e-9 * f, "F_s {} vs {}", out.f_s[i], f);
                 assert!((out.f_r[i] - f).abs() < 1e-9 * f);
@@ -819,7 +888,7 @@ mod tests {
         let y = m.initial_state();
         let mut dy = vec![0.0; m.layout.dim];
         let mut out = Internals::default();
-        m.eval(0.0, 0.0, &y, &mut dy, &mut out);
+        m.eval::<true>(0.0, 0.0, &y, &mut dy, &mut out);
         let alpha = out.acc_wheel;
         assert!((out.acc_carrier - m.i0 * alpha).abs() < 1e-6 * out.acc_carrier.abs());
         assert!((out.acc_sun - (1.0 + m.rho) * m.i0 * alpha).abs() < 1e-6 * out.acc_sun.abs());

@@ -145,9 +145,9 @@ pub fn damped_modes(params: &Params) -> Result<Vec<DampedMode>, ParamError> {
         let h = 1e-7 * (1.0 + y0[j].abs()) * if j < l.nq { 1e-3 } else { 1.0 };
         let mut y = y0.clone();
         y[j] += h;
-        m.eval(t, t, &y, &mut fp, &mut it);
+        m.eval::<true>(t, t, &y, &mut fp, &mut it);
         y[j] = y0[j] - h;
-        m.eval(t, t, &y, &mut fm, &mut it);
+        m.eval::<true>(t, t, &y, &mut fm, &mut it);
         for (ci, &i) in keep.iter().enumerate() {
             jac[(ci, cj)] = (fp[i] - fm[i]) / (2.0 * h);
         }

@@ -108,14 +108,24 @@ pub enum ShaperKind {
     Conventional,
     /// TS-RBM cubic of [W21] Eq. 19 on [t0, t0 + Δt].
     Tsrbm,
+    /// Torque-gradient limit `rate_limit_Nm_per_s` (§15.8).
+    RateLimit,
+    /// Two-stage backlash traversal (§15.8): ramp, hold until the lash is crossed, ramp.
+    TwoStage,
+    /// Zero-vibration (ZV/ZVD) input-shaped ramp at the first driveline mode (§10, §15.5).
+    InputShaped,
 }
 
 impl ShaperKind {
-    /// FMI integer code (0 = conventional, 1 = TS-RBM), the contract of `fmu-interface.md`.
+    /// FMI integer code (0 = conventional, 1 = TS-RBM, 2 = rate limit, 3 = two-stage,
+    /// 4 = input-shaped), the contract of `fmu-interface.md` (0 and 1 fixed).
     pub fn code(self) -> i32 {
         match self {
             ShaperKind::Conventional => 0,
             ShaperKind::Tsrbm => 1,
+            ShaperKind::RateLimit => 2,
+            ShaperKind::TwoStage => 3,
+            ShaperKind::InputShaped => 4,
         }
     }
     /// Inverse of [`ShaperKind::code`].
@@ -123,7 +133,69 @@ impl ShaperKind {
         match code {
             0 => Some(ShaperKind::Conventional),
             1 => Some(ShaperKind::Tsrbm),
+            2 => Some(ShaperKind::RateLimit),
+            3 => Some(ShaperKind::TwoStage),
+            4 => Some(ShaperKind::InputShaped),
             _ => None,
+        }
+    }
+    /// Name as used in the TOML (`conventional`, `tsrbm`, `rate_limit`, `two_stage`, `input_shaped`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ShaperKind::Conventional => "conventional",
+            ShaperKind::Tsrbm => "tsrbm",
+            ShaperKind::RateLimit => "rate_limit",
+            ShaperKind::TwoStage => "two_stage",
+            ShaperKind::InputShaped => "input_shaped",
+        }
+    }
+    /// Every shaper, in code order.
+    pub const ALL: [ShaperKind; 5] = [
+        ShaperKind::Conventional,
+        ShaperKind::Tsrbm,
+        ShaperKind::RateLimit,
+        ShaperKind::TwoStage,
+        ShaperKind::InputShaped,
+    ];
+}
+
+/// How the two-stage backlash-traversal shaper detects that the lash has been crossed
+/// (spec §15.8; [`crate::shaper::TwoStage`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LashDetection {
+    /// Model-internal: every sun mesh in coast-flank contact, δ_sn < −Δb (what the reference used).
+    Model,
+    /// Controller-observable: the motor-to-wheel slip speed ω_s − i_tot ω_w (§15.4 signals).
+    Speed,
+    /// Open loop: hold for a fixed time `lash_hold_time_s`.
+    Time,
+}
+
+impl LashDetection {
+    /// FMI integer code (0 = model, 1 = speed, 2 = time).
+    pub fn code(self) -> i32 {
+        match self {
+            LashDetection::Model => 0,
+            LashDetection::Speed => 1,
+            LashDetection::Time => 2,
+        }
+    }
+    /// Inverse of [`LashDetection::code`].
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            0 => Some(LashDetection::Model),
+            1 => Some(LashDetection::Speed),
+            2 => Some(LashDetection::Time),
+            _ => None,
+        }
+    }
+    /// Name as used in the TOML.
+    pub fn name(self) -> &'static str {
+        match self {
+            LashDetection::Model => "model",
+            LashDetection::Speed => "speed",
+            LashDetection::Time => "time",
         }
     }
 }
@@ -300,6 +372,55 @@ pub struct Params {
     pub tyre_slip_stiffness_per_tyre_N: f64,
     #[serde(default = "d_sigma")]
     pub tyre_relaxation_length_m: f64,
+    // ---- further shapers (§7, §15.8; src/shaper.rs)
+    /// Torque-gradient limit of shaper `rate_limit` [N·m/s].
+    #[serde(default = "d_rate")]
+    pub rate_limit_Nm_per_s: f64,
+    /// Two-stage shaper: the small torque held while the lash is crossed [N·m].
+    #[serde(default = "d_hold_torque")]
+    pub lash_hold_torque_Nm: f64,
+    /// Two-stage shaper: rate of the first ramp, T_md → hold torque [N·m/s].
+    #[serde(default = "d_rate")]
+    pub lash_rate1_Nm_per_s: f64,
+    /// Two-stage shaper: rate of the second ramp, hold torque → T_reg [N·m/s].
+    #[serde(default = "d_rate")]
+    pub lash_rate2_Nm_per_s: f64,
+    /// Two-stage shaper: delay after the detected crossing before the second ramp [s].
+    #[serde(default = "d_lash_delay")]
+    pub lash_delay_s: f64,
+    /// Two-stage shaper: how the crossing is detected.
+    #[serde(default = "d_lash_detection")]
+    pub lash_detection: LashDetection,
+    /// Two-stage shaper, detection `time`: hold duration [s].
+    #[serde(default = "d_lash_hold_time")]
+    pub lash_hold_time_s: f64,
+    /// Two-stage shaper: longest hold (controller time-out) before the second ramp starts anyway [s].
+    #[serde(default = "d_lash_hold_max")]
+    pub lash_hold_max_s: f64,
+    /// Two-stage shaper, detection `speed`: threshold on the motor-side slip speed
+    /// ω_s − i_tot ω_w [rad/s].
+    #[serde(default = "d_lash_speed")]
+    pub lash_speed_threshold_rad_per_s: f64,
+    /// Input-shaped ramp: 1 = zero-vibration (ZV, 2 impulses), 2 = ZVD (3 impulses).
+    #[serde(default = "one_u32")]
+    pub zv_order: u32,
+    /// Input-shaped ramp: rate of the base ramp T_md → T_reg [N·m/s]; 0 = the conventional step.
+    #[serde(default)]
+    pub zv_base_rate_Nm_per_s: f64,
+    /// Input-shaped ramp: mode frequency [Hz]; 0 = the first driveline mode of the modal analysis.
+    #[serde(default)]
+    pub zv_freq_Hz: f64,
+    /// Input-shaped ramp: mode damping ratio [-], used when `zv_freq_Hz` > 0.
+    #[serde(default)]
+    pub zv_damping_ratio: f64,
+    /// Hydraulic fill: the front hydraulic brake makes up the regenerative braking demand that the
+    /// shaped motor torque does not deliver, i_tot (min(T_m, 0) − T_reg) ≥ 0 from t0 on.
+    #[serde(default)]
+    pub hydraulic_fill: bool,
+    /// With `hydraulic_fill`: also brake against a positive (driving) shaped motor torque,
+    /// i.e. fill i_tot (T_m − T_reg) ≥ 0 (the literal form).
+    #[serde(default)]
+    pub hydraulic_fill_drive: bool,
 }
 
 fn default_shaper() -> ShaperKind {
@@ -331,6 +452,30 @@ fn d_ckappa() -> f64 {
 }
 fn d_sigma() -> f64 {
     0.25
+}
+fn d_rate() -> f64 {
+    1000.0
+}
+fn d_hold_torque() -> f64 {
+    -3.0
+}
+fn d_lash_delay() -> f64 {
+    0.010
+}
+fn d_lash_detection() -> LashDetection {
+    LashDetection::Model
+}
+fn d_lash_hold_time() -> f64 {
+    0.05
+}
+fn d_lash_hold_max() -> f64 {
+    0.3
+}
+fn d_lash_speed() -> f64 {
+    0.25
+}
+fn one_u32() -> u32 {
+    1
 }
 
 /// A parsed TOML parameter file: the parameters plus the `derived_*` check values it carries.
@@ -615,6 +760,25 @@ impl Params {
         nonneg("halfshaft_damping_per_side_Nms_per_rad", self.halfshaft_damping_per_side_Nms_per_rad)?;
         pos("tyre_slip_stiffness_per_tyre_N", self.tyre_slip_stiffness_per_tyre_N)?;
         pos("tyre_relaxation_length_m", self.tyre_relaxation_length_m)?;
+        rng("rate_limit_Nm_per_s", self.rate_limit_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
+        rng(
+            "lash_hold_torque_Nm",
+            self.lash_hold_torque_Nm,
+            self.motor_peak_regen_torque_Nm,
+            self.motor_peak_torque_Nm,
+            false,
+            "inside the motor envelope",
+        )?;
+        rng("lash_rate1_Nm_per_s", self.lash_rate1_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
+        rng("lash_rate2_Nm_per_s", self.lash_rate2_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
+        rng("lash_delay_s", self.lash_delay_s, 0.0, 10.0, false, "0..10 s")?;
+        rng("lash_hold_time_s", self.lash_hold_time_s, 0.0, 10.0, false, "0..10 s")?;
+        rng("lash_hold_max_s", self.lash_hold_max_s, 0.0, 10.0, false, "0..10 s")?;
+        pos("lash_speed_threshold_rad_per_s", self.lash_speed_threshold_rad_per_s)?;
+        int("zv_order", self.zv_order, 1, 2)?;
+        rng("zv_base_rate_Nm_per_s", self.zv_base_rate_Nm_per_s, 0.0, 1e7, false, "0 (step) or a rate <= 1e7 N·m/s")?;
+        rng("zv_freq_Hz", self.zv_freq_Hz, 0.0, 1e5, false, "0 (modal analysis) or 0 < f <= 1e5 Hz")?;
+        rng("zv_damping_ratio", self.zv_damping_ratio, 0.0, 0.99, false, "0..0.99")?;
         Ok(())
     }
 }
@@ -685,7 +849,11 @@ impl Params {
             "solver_atol_rate_rad_per_s", "max_step_mesh_fraction", "driveline_compliance",
             "fd_output_inertia_kg_m2", "front_hub_inertia_kg_m2",
             "halfshaft_stiffness_per_side_Nm_per_rad", "halfshaft_damping_per_side_Nms_per_rad",
-            "tyre_slip_stiffness_per_tyre_N", "tyre_relaxation_length_m",
+            "tyre_slip_stiffness_per_tyre_N", "tyre_relaxation_length_m", "rate_limit_Nm_per_s",
+            "lash_hold_torque_Nm", "lash_rate1_Nm_per_s", "lash_rate2_Nm_per_s", "lash_delay_s",
+            "lash_detection", "lash_hold_time_s", "lash_hold_max_s", "lash_speed_threshold_rad_per_s",
+            "zv_order", "zv_base_rate_Nm_per_s", "zv_freq_Hz", "zv_damping_ratio", "hydraulic_fill",
+            "hydraulic_fill_drive",
         ]
     }
 }

@@ -2,9 +2,10 @@
 //! arbitrary times, breakpoints at the input discontinuities, dense sampling on fixed grids
 //! and value-based save/restore. The FMU, the CLI and the optimiser all drive this type.
 
-use crate::model::{Internals, Layout, Model, MAX_PLANETS};
+use crate::model::{Internals, Layout, Model, Segment, MAX_PLANETS};
 use crate::params::{ParamError, Params};
-use crate::solver::{Dop853, SolverError, SolverOptions, SolverState, SolverStats};
+use crate::shaper::{Condition, DiscreteState};
+use crate::solver::{ControllerParams, DenseStep, Dop853, OdeSystem, SolverError, SolverOptions, SolverState, SolverStats};
 use serde::{Deserialize, Serialize};
 
 /// Integrator settings (spec §1, reference README "Solver").
@@ -132,6 +133,41 @@ pub struct SimState {
     pub y: Vec<f64>,
     /// Integrator memory.
     pub solver: SolverState,
+    /// Discrete state of a stateful shaper (src/shaper.rs); `None` = none, or its initial state.
+    #[serde(default)]
+    pub shaper: Option<DiscreteState>,
+}
+
+/// A segment plus the conditions of the shaper's current mode as extra event functions
+/// (indices after the segment's own), so the integrator ends a step at their roots.
+struct Watched<'a> {
+    seg: Segment<'a>,
+    conds: [Condition; 2],
+    nc: usize,
+    base: usize,
+}
+
+impl OdeSystem for Watched<'_> {
+    fn dim(&self) -> usize {
+        self.seg.dim()
+    }
+    #[inline]
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        self.seg.rhs(t, y, dydt)
+    }
+    fn n_events(&self) -> usize {
+        self.base + self.nc
+    }
+    fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        if self.base > 0 {
+            self.seg.events(t, y, &mut g[..self.base]);
+        }
+        let m = self.seg.model;
+        let s = m.shaper_signals(t, self.seg.t_branch, y);
+        for j in 0..self.nc {
+            g[self.base + j] = m.shaper.condition_value(self.conds[j], &s);
+        }
+    }
 }
 
 /// A running simulation.
@@ -154,7 +190,8 @@ impl Simulation {
     pub fn with_settings(params: &Params, settings: SolverSettings) -> Result<Self, SimError> {
         let model = Model::new(params)?;
         let opts = Self::options(&model, &settings)?;
-        let solver = Dop853::new(model.layout.dim, opts)?;
+        let mut solver = Dop853::new(model.layout.dim, opts)?;
+        solver.set_controller(Self::controller())?;
         let y = model.initial_state();
         let breakpoints = model.breakpoints();
         Ok(Simulation {
@@ -165,6 +202,17 @@ impl Simulation {
             y,
             breakpoints,
         })
+    }
+
+    /// Step-size controller: Hairer's DOP853 controller with Lund stabilisation beta = 0.04
+    /// (the DOPRI5 default). The mesh-frequency ringing makes the plain controller oscillate
+    /// between growth and rejection; beta = 0.04 cuts RHS evaluations by ~12 % at rtol 1e-8
+    /// (measured with `cargo run --release --example core_speed`), results within tolerance.
+    fn controller() -> ControllerParams {
+        ControllerParams {
+            beta: 0.04,
+            ..ControllerParams::default()
+        }
     }
 
     fn options(model: &Model, s: &SolverSettings) -> Result<SolverOptions, SimError> {
@@ -218,6 +266,7 @@ impl Simulation {
         let opts = Self::options(&self.model, &s)?;
         let state = self.solver.save_state();
         self.solver = Dop853::new(self.model.layout.dim, opts)?;
+        self.solver.set_controller(Self::controller())?;
         self.solver.restore_state(&state)?;
         self.settings = s;
         Ok(())
@@ -265,9 +314,24 @@ impl Simulation {
         // next grid index strictly after the current time
         let mut k_next = dt.map(|d| (self.t / d + 1e-9).floor() as u64 + 1);
         while self.t < t_end {
-            let seg_end = self.next_break(self.t, t_end);
+            // shaper mode changes due at the current point (timed, or conditions already met)
+            self.shaper_transitions();
+            let brk = self.next_break(self.t, t_end);
+            let shaper_time = self.model.shaper.next_time_switch().filter(|&ts| ts > self.t);
+            let hard_end = shaper_time.map_or(brk, |ts| ts.min(brk));
+            // while the shaper watches conditions of the state: one step per call, so that the
+            // step that ends at a condition's root is the last one taken in the old mode
+            let (conds, nc) = self.model.shaper.conditions(self.t, self.model.t0);
+            let mut seg_end = hard_end;
+            if nc > 0 {
+                let h = self.solver.next_step();
+                let h = if h > 0.0 { h } else { self.solver.options().max_step };
+                if self.t + h < seg_end {
+                    seg_end = self.t + h;
+                }
+            }
             let t_branch = 0.5 * (self.t + seg_end);
-            let seg = crate::model::Segment {
+            let seg = Segment {
                 model: &self.model,
                 t_branch,
                 events: self.settings.locate_events,
@@ -276,7 +340,13 @@ impl Simulation {
             let mut ybuf = [0.0f64; 64];
             let dim = model.layout.dim;
             let mut t = self.t;
-            let res = self.solver.integrate(&seg, &mut t, &mut self.y, seg_end, |dense| {
+            // the first accepted step end at which a condition fires: (t, y, condition index)
+            let mut switch: Option<(f64, Vec<f64>, usize)> = None;
+            let base = if self.settings.locate_events { seg.n_events() } else { 0 };
+            let mut on_step = |dense: &DenseStep| {
+                if switch.is_some() {
+                    return;
+                }
                 if let (Some(d), Some(k)) = (dt, k_next.as_mut()) {
                     loop {
                         let tk = *k as f64 * d;
@@ -290,13 +360,42 @@ impl Simulation {
                         *k += 1;
                     }
                 }
-            });
-            self.t = t;
-            res?;
-            if self.t >= seg_end && seg_end < t_end || self.breakpoints.contains(&self.t) {
-                // input discontinuity: forget step-size history and the FSAL derivative
+                if nc > 0 {
+                    let sig = model.shaper_signals(dense.t_new(), t_branch, dense.y_new());
+                    for (j, c) in conds.iter().enumerate().take(nc) {
+                        let g = model.shaper.condition_value(*c, &sig);
+                        if g <= 0.0 || dense.event() == Some(base + j) {
+                            switch = Some((dense.t_new(), dense.y_new().to_vec(), j));
+                            break;
+                        }
+                    }
+                }
+            };
+            let res = if nc > 0 {
+                let w = Watched { seg, conds, nc, base };
+                self.solver.integrate(&w, &mut t, &mut self.y, seg_end, &mut on_step)
+            } else {
+                self.solver.integrate(&seg, &mut t, &mut self.y, seg_end, &mut on_step)
+            };
+            if let Some((ts, ys, j)) = switch {
+                // mode change at the located condition: continue from there as at a breakpoint
+                // (the steps taken past it in the old mode are discarded)
+                self.t = ts;
+                self.y.copy_from_slice(&ys);
+                let sig = self.model.shaper_signals(ts, ts + 1e-12 * (1.0 + ts), &self.y);
+                self.model.shaper.on_condition(conds[j], ts, &sig);
                 self.solver.reset();
+            } else {
+                self.t = t;
+                res?;
+                let at_break = self.t >= hard_end
+                    && (hard_end < t_end || self.breakpoints.contains(&self.t) || shaper_time == Some(self.t));
+                if at_break {
+                    // input discontinuity: forget step-size history and the FSAL derivative
+                    self.solver.reset();
+                }
             }
+            self.shaper_transitions();
             // a sample exactly at the segment end (breakpoint or t_end): right-continuous value
             if let (Some(d), Some(k)) = (dt, k_next.as_mut()) {
                 let tk = *k as f64 * d;
@@ -307,6 +406,36 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// Applies the shaper mode changes due at the current point: a timed change whose time has
+    /// come, or a condition already met (g < 0) on entering a mode. Restarts the integrator
+    /// after a change. Returns whether the mode changed.
+    fn shaper_transitions(&mut self) -> bool {
+        let mut changed = false;
+        for _ in 0..8 {
+            let tb = self.t + 1e-12 * (1.0 + self.t.abs());
+            let sig = self.model.shaper_signals(self.t, tb, &self.y);
+            if let Some(ts) = self.model.shaper.next_time_switch() {
+                if ts <= self.t {
+                    self.model.shaper.on_time(self.t, &sig);
+                    changed = true;
+                    continue;
+                }
+            }
+            let (c, n) = self.model.shaper.conditions(self.t, self.model.t0);
+            let sh = &self.model.shaper;
+            if let Some(j) = (0..n).find(|&j| sh.condition_value(c[j], &sig) < 0.0) {
+                self.model.shaper.on_condition(c[j], self.t, &sig);
+                changed = true;
+                continue;
+            }
+            break;
+        }
+        if changed {
+            self.solver.reset();
+        }
+        changed
     }
 
     /// Outputs at the current time (right-continuous at breakpoints).
@@ -343,6 +472,7 @@ impl Simulation {
             t: self.t,
             y: self.y.clone(),
             solver: self.solver.save_state(),
+            shaper: self.model.shaper.discrete().copied(),
         }
     }
 
@@ -361,6 +491,7 @@ impl Simulation {
         self.solver.restore_state(&s.solver)?;
         self.t = s.t;
         self.y.copy_from_slice(&s.y);
+        self.model.shaper.set_discrete(s.shaper);
         Ok(())
     }
 }
@@ -373,7 +504,7 @@ impl Model {
         let mut it = Internals::default();
         // right-continuous branch: a time just after t selects the post-breakpoint formula
         let t_branch = t + 1e-12 * (1.0 + t.abs());
-        self.eval(t, t_branch, y, &mut dy[..l.dim], &mut it);
+        self.eval::<true>(t, t_branch, y, &mut dy[..l.dim], &mut it);
         let nq = l.nq;
         let n = l.n;
         let r_w = self.vehicle.wheel_radius;

@@ -46,44 +46,63 @@
 //!
 //! ## Non-finite values
 //!
-//! A trial step whose new state or end derivative is not finite is rejected and retried with a
-//! 4× smaller step; after [`MAX_NONFINITE_RETRIES`] consecutive failures (or when the step falls
-//! below `min_step` / the resolution of `t`) an error is returned. `*t` and `y` then hold the last
-//! accepted point; a partially advanced or NaN state is never written back.
+//! A trial step whose new state or end derivative is not finite is rejected (counted in
+//! `rejected`) and retried with a 4× smaller step. After [`MAX_NONFINITE_RETRIES`] consecutive
+//! failures, or when the step driven down this way falls below `min_step` / the resolution of
+//! `t`, [`SolverError::NonFinite`] is returned (component: the first non-finite component of the
+//! earliest stage derivative, i.e. of f itself). `*t` and `y` then hold the last accepted point;
+//! a partially advanced or NaN state is never written back.
+//!
+//! ## Calls, FSAL and `reset`
+//!
+//! The FSAL derivative is kept across [`Dop853::integrate`] calls and reused only if the call
+//! starts at bit-identically the (t, y) where the previous one ended; otherwise f(t, y) is
+//! evaluated anew (1 RHS evaluation). A change *inside* the system (an input step, a new
+//! segment of piecewise inputs) cannot be detected: call [`Dop853::reset`] then.
 //!
 //! ## Event location (`locate_events = true` and `n_events() > 0`)
 //!
 //! `g` is kept at the current point. After a trial step that passes the error test, `g` is
-//! evaluated at the new point; an event function `g_k` has a root in the step if
-//! `g_old·g_new < 0` or `g_new == 0` with `g_old ≠ 0`. The earliest root over all such `k` is
-//! found by the Illinois variant of regula falsi on the dense output, to a bracket width of
-//! `max(1e-12·(1+|t|), 4 ulp(t))`. The trial step is then **discarded** (not counted as a
-//! rejection) and retaken with `h = t* − t_old`, where `t*` is the end of the final bracket on
-//! the *old* side, so that all stages of the retaken step lie on one side of the switching
-//! surface; integration then continues normally. Refinements:
+//! evaluated at the new point; `g_k` has a root in the step if `g_old·g_new < 0`, or
+//! `g_new == 0` with `g_old ≠ 0`. The earliest root over all such `k` is found by the Illinois
+//! variant of regula falsi on the dense output, to a bracket width of
+//! `tol = max(1e-12·(1+|t|), 4 ulp(t))`. The trial step is then **discarded** (not counted as a
+//! rejection) and retaken with `h = t* − t_old`, `t*` being the end of the final bracket on the
+//! *old* side, so that the stages of the retaken step lie on one side of the switching surface;
+//! integration then continues normally. Details that matter for backlash models:
 //!
-//! * a root within the tolerance of `t_old` is taken as "already crossed at `t_old`" (the step is
-//!   accepted as is; no infinite loop), one within the tolerance of `t_new` ends the step as is;
-//! * a trial step rejected by the error test whose `g` changed sign is usually rejected *because*
-//!   of the kink; it is retaken up to the linearly interpolated root instead of being shrunk by
-//!   the controller (this avoids the classic cascade of rejections in front of a discontinuity);
-//! * the step following an event starts with `min(h_trial, controller proposal of the trial)`,
-//!   where `h_trial` is the step that was retaken (not the possibly tiny retaken step);
-//! * **post-event derivative**: if a step ends at a root whose `g_k` has not yet changed sign
-//!   (the usual case, since the step ends on the old side), the right-hand side may be
-//!   discontinuous there (e.g. contact-only damping). The solver then probes the new side at
-//!   `y* + τ f(t*, y*)` with the smallest `τ = tol·8^m` that changes the sign of `g_k`. If the
-//!   derivative there differs from the FSAL derivative by an amount that matters for the next step
-//!   (more than 1e-3 of the error tolerance), it replaces the FSAL derivative as the first stage of
-//!   the next step (one extra RHS evaluation per such event). For a continuous right-hand side
-//!   (a kink only) nothing is replaced and FSAL stays exact.
-//! * every accepted step that ends at a located root is reported through
-//!   [`DenseStep::event`] and counted in [`SolverStats::events`]. When the first estimate (from
-//!   the interpolant of a step *across* the kink) falls short of the true root, a second, very
-//!   short step refines it; the last flagged step of such a cluster is the accurate one.
+//! * A root within `tol` of `t_old` counts as crossed at `t_old` (the step is kept: no infinite
+//!   loop); one within `tol` of `t_new`, or a step that ends within `tol` (in time) in front of
+//!   a surface it is moving towards, counts as ending at the root.
+//! * **Last-stage check.** Stage 11 of DOP853 (c = 1) has only stage order 5, so its argument
+//!   `Y11` can lie across a surface that `y_new` has not reached yet (always a risk when a step
+//!   ends at a root). Through its weight b₁₁ ≈ 0.045 the wrong branch of f then enters `y_new`,
+//!   and the DOP853 error norm (whose denominator is dominated by the 3rd-order estimate) does
+//!   not notice. So `g(Y11)` is checked too; if it lies across a surface the step end is pulled
+//!   back by twice the overshoot (at most 3 times per step) and the remaining sliver is taken by
+//!   the next, very short, step.
+//! * A trial step *rejected* by the error test whose `g` changed sign is usually rejected
+//!   because of the kink/jump; it is retaken up to the linearly interpolated root instead of
+//!   being shrunk by the controller (avoids the cascade of rejections in front of a jump).
+//! * The step after an event starts with `min(h_trial, controller proposal of h_trial)`, where
+//!   `h_trial` is the step that was retaken (not the possibly tiny retaken step).
+//! * **Post-event derivative.** A step ending at a root normally ends on the old side, so the
+//!   FSAL derivative f(t*, y*) is the old-side (left) value. If f jumps there (e.g. contact-only
+//!   mesh damping) that would be wrong for the next step. The solver probes the new side at
+//!   `y* + τ f(t*, y*)` with the smallest `τ = tol·4^m ≤ 64·tol` that changes the sign of `g_k`,
+//!   estimates the right limit `f₊ ≈ 2 f(y*+τf) − f(y*+2τf)` (error O(τ²); 2 RHS evaluations)
+//!   and uses it as the first stage of the next step if it differs from f(t*, y*) by more than
+//!   1e-3 of the error tolerance (scaled by b₁·h). For a continuous f (kink only) nothing is
+//!   replaced and FSAL stays exact. Either way `g` at the probe becomes the "current" `g`, so
+//!   the crossing is not detected a second time.
+//! * Every accepted step that ends at a located root reports `Some(k)` in [`DenseStep::event`]
+//!   and is counted in [`SolverStats::events`]. If a first estimate fell short (e.g. from a
+//!   rejected trial), a second, very short step refines it: the last flagged step of such a
+//!   cluster (within a few ns) is the accurate one.
 //!
-//! Only sign changes between step endpoints are seen (an even number of crossings inside one
-//! step is missed); keep `max_step` below the shortest expected contact/flight duration.
+//! Only sign changes at step ends and at `Y11` are seen (an even number of crossings inside a
+//! step is missed): keep `max_step` below the shortest contact or free-flight duration. With
+//! events on, `events()` is called twice per step plus ≈ 5–15 times per located root.
 //!
 //! ## Cost of dense output
 //!
@@ -604,6 +623,22 @@ const D: [Row; 4] = [
 // ------------------------------------------------------------------------------------------
 // small vector helpers (iterator based: no bounds checks in the loops)
 // ------------------------------------------------------------------------------------------
+
+/// `out = y + h·Σ_j a_Sj·k_j` for stage `S` in one pass (the row of A is a compile-time
+/// constant, so the inner sum is unrolled; same summation order as Hairer's code).
+#[inline(always)]
+fn stage_arg<const S: usize>(out: &mut [f64], y: &[f64], h: f64, k: &[Vec<f64>]) {
+    let n = out.len();
+    let y = &y[..n];
+    let row = A[S];
+    for i in 0..n {
+        let mut acc = 0.0;
+        for &(j, a) in row {
+            acc += a * k[j][i];
+        }
+        out[i] = y[i] + h * acc;
+    }
+}
 
 /// `acc += a·x`.
 #[inline(always)]
@@ -1605,16 +1640,15 @@ impl Dop853 {
     /// ynew; returns the error norm (NaN if the new state is not finite).
     #[inline]
     fn trial<S: OdeSystem>(&mut self, sys: &S, t: f64, h: f64) -> f64 {
-        for s in 1..12 {
-            let (done, rest) = self.k.split_at_mut(s);
-            let out = &mut self.ytmp;
-            out.fill(0.0);
-            for &(j, a) in A[s] {
-                axpy(out, a, &done[j]);
-            }
-            finish_stage(out, &self.yold, h);
-            sys.rhs(t + C[s] * h, out, &mut rest[0]);
+        // stages 1..=11, each one fused pass with its row of A known at compile time
+        macro_rules! stages {
+            ($($s:literal)*) => {$(
+                let (done, rest) = self.k.split_at_mut($s);
+                stage_arg::<$s>(&mut self.ytmp, &self.yold, h, done);
+                sys.rhs(t + C[$s] * h, &self.ytmp, &mut rest[0]);
+            )*};
         }
+        stages!(1 2 3 4 5 6 7 8 9 10 11);
         self.stats.rhs_evals += 11;
 
         let n = self.n;
@@ -1783,6 +1817,13 @@ mod tests {
             .unwrap();
         assert_eq!(t, tend);
         (y, s)
+    }
+
+    #[test]
+    fn solver_is_send() {
+        fn assert_send<T: Send>() {}
+        assert_send::<Dop853>();
+        assert_send::<SolverState>();
     }
 
     #[test]
@@ -2016,6 +2057,22 @@ mod tests {
         assert!((y[0] - ya[0]).abs() < 1e-7 && (y[1] - ya[1]).abs() < 1e-4 * 2.0 * PI * 50.0);
     }
 
+    /// Landing is exact even where t + (t_end − t) rounds away from t_end (0.3 → 0.9).
+    #[test]
+    fn landing_is_exact_when_the_difference_rounds() {
+        assert_ne!(0.3 + (0.9 - 0.3), 0.9);
+        let mut s = Dop853::new(2, fixed_opts(2, 1.0)).unwrap();
+        let (mut t, mut y) = (0.3, [1.0, 0.0]);
+        let mut ends = Vec::new();
+        s.integrate(&Osc { w: 1.0 }, &mut t, &mut y, 0.9, |d| {
+            ends.push(d.t_new())
+        })
+        .unwrap();
+        assert_eq!(s.stats().accepted, 1);
+        assert_eq!(t.to_bits(), 0.9f64.to_bits());
+        assert_eq!(ends, vec![0.9]);
+    }
+
     /// Many short calls (a 1e-5 s communication grid) land exactly and do not slow the
     /// controller down: the step proposal survives the shortened landing steps.
     #[test]
@@ -2034,6 +2091,77 @@ mod tests {
         // FSAL across calls: no re-evaluation of f at the call boundaries
         let st = s.stats();
         assert_eq!(st.rhs_evals, 2 + 12 * st.accepted + 11 * st.rejected);
+    }
+
+    /// Tiny intervals between communication points (e.g. from an event-driven master) do not
+    /// reset the step size: the controller's step survives a shortened landing step.
+    #[test]
+    fn sliver_intervals_do_not_shrink_the_step() {
+        let mut s = Dop853::new(2, osc_opts(W1K, 1e-9)).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        for i in 1..=100 {
+            let te = i as f64 * 1e-4;
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y, te - 1e-10, |_| {})
+                .unwrap();
+            s.integrate(&Osc { w: W1K }, &mut t, &mut y, te, |_| {})
+                .unwrap();
+            assert_eq!(t, te);
+        }
+        assert!(osc_err(W1K, t, &y) <= 20.0 * 1e-9);
+        // ≈ 133 steps without the slivers + 1 per sliver + ≤ 1 per call for the remainder
+        assert!(s.stats().accepted <= 133 + 2 * 100 + 10, "{:?}", s.stats());
+    }
+
+    /// Smooth event function (g = x − 0.3 on the oscillator, no effect on f): the located
+    /// times match the analytic crossings cos ωt = 0.3, and each event costs few extra steps.
+    #[test]
+    fn smooth_event_function_is_located_accurately() {
+        struct OscEv;
+        impl OdeSystem for OscEv {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+                Osc { w: W1K }.rhs(t, y, d)
+            }
+            fn n_events(&self) -> usize {
+                1
+            }
+            fn events(&self, _t: f64, y: &[f64], g: &mut [f64]) {
+                g[0] = y[0] - 0.3;
+            }
+        }
+        let mut o = osc_opts(W1K, 1e-11);
+        o.locate_events = true;
+        let mut s = Dop853::new(2, o).unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        let mut flags = Vec::new();
+        s.integrate(&OscEv, &mut t, &mut y, 0.01, |d| {
+            if d.event().is_some() {
+                flags.push(d.t_new());
+            }
+        })
+        .unwrap();
+        // cos ωt = 0.3 at ωt = ±acos(0.3) + 2πn
+        let a = 0.3f64.acos();
+        let mut an = Vec::new();
+        for n in 0..10 {
+            let base = 2.0 * PI * n as f64;
+            an.push((base + a) / W1K);
+            an.push((base + 2.0 * PI - a) / W1K);
+        }
+        assert_eq!(flags.len(), an.len(), "{flags:?}");
+        for (f, e) in flags.iter().zip(&an) {
+            assert!((f - e).abs() <= 1e-12, "event at {f} vs analytic {e}");
+        }
+        let (_, plain) = run_osc(W1K, osc_opts(W1K, 1e-11), 0.01);
+        assert!(
+            s.stats().accepted <= plain.stats().accepted + 2 * an.len() as u64,
+            "{:?} vs {:?}",
+            s.stats(),
+            plain.stats()
+        );
+        assert!(osc_err(W1K, 0.01, &y) <= 20.0 * 1e-11);
     }
 
     /// FSAL: 12 RHS evaluations per accepted step, 11 per rejected one, + 2 at the start

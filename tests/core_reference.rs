@@ -84,7 +84,7 @@ fn tsrbm_metrics_converged_2_percent_rattle_15_percent() {
         // post-impact rattle metrics are only statistically reproducible (reference README)
         let tol = match name {
             "jerk_peak_raw" | "arp_rms_long" => 0.15,
-            "arp_planet_rms_long" => 0.05,
+            "arp_planet_rms_long" => 0.02,
             _ => 0.02,
         };
         check_metric(name, ours, r[name].as_f64().unwrap(), tol, &mut failures);

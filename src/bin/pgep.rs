@@ -20,6 +20,21 @@ struct Cli {
 enum ShaperArg {
     Conventional,
     Tsrbm,
+    RateLimit,
+    TwoStage,
+    InputShaped,
+}
+
+impl ShaperArg {
+    fn kind(self) -> ShaperKind {
+        match self {
+            ShaperArg::Conventional => ShaperKind::Conventional,
+            ShaperArg::Tsrbm => ShaperKind::Tsrbm,
+            ShaperArg::RateLimit => ShaperKind::RateLimit,
+            ShaperArg::TwoStage => ShaperKind::TwoStage,
+            ShaperArg::InputShaped => ShaperKind::InputShaped,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -125,10 +140,7 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let mut params = p.load()?;
             if let Some(s) = shaper {
-                params.shaper = match s {
-                    ShaperArg::Conventional => ShaperKind::Conventional,
-                    ShaperArg::Tsrbm => ShaperKind::Tsrbm,
-                };
+                params.shaper = s.kind();
             }
             if let Some(d) = distribution {
                 params.distribution_case = match d {

@@ -559,7 +559,8 @@ impl Instance {
         self.run(Func::SetupExperiment, |s| s.setup_experiment_inner(tolerance, start, stop))
     }
 
-    fn setup_experiment_inner(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
+    /// Body of [`Instance::setup_experiment`].
+    pub fn setup_experiment_inner(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
         if let Some(t) = tolerance {
             if !(t.is_finite() && (1e-14..=1e-2).contains(&t)) {
                 return Err(Fail::error(format!(
@@ -588,49 +589,57 @@ impl Instance {
 
     /// fmi2EnterInitializationMode.
     pub fn enter_initialization_mode(&mut self) -> Status {
-        self.run(Func::EnterInitializationMode, |s| {
-            s.mode = Mode::InitializationMode;
-            s.log_event(|| "fmi2EnterInitializationMode".into());
-            Ok(Status::Ok)
-        })
+        self.run(Func::EnterInitializationMode, |s| s.simple_inner(Func::EnterInitializationMode))
     }
 
     /// fmi2ExitInitializationMode: builds the simulation from the parameters (and integrates
     /// from t = 0 to a start time > 0).
     pub fn exit_initialization_mode(&mut self) -> Status {
-        self.run(Func::ExitInitializationMode, |s| {
-            s.ensure_sim()?;
-            s.mode = Mode::StepComplete;
-            s.last_successful_time = s.time();
-            s.log_event(|| format!("fmi2ExitInitializationMode: simulation ready at t = {}", s.time()));
-            Ok(Status::Ok)
-        })
+        self.run(Func::ExitInitializationMode, |s| s.simple_inner(Func::ExitInitializationMode))
     }
 
     /// fmi2Terminate.
     pub fn terminate(&mut self) -> Status {
-        self.run(Func::Terminate, |s| {
-            s.mode = Mode::Terminated;
-            s.log_event(|| format!("fmi2Terminate at t = {}", s.time()));
-            Ok(Status::Ok)
-        })
+        self.run(Func::Terminate, |s| s.simple_inner(Func::Terminate))
     }
 
     /// fmi2Reset: back to the freshly instantiated state (default parameters, no experiment).
     /// The debug-logging settings are the environment's and stay as they are.
     pub fn reset(&mut self) -> Status {
-        self.run(Func::Reset, |s| {
-            s.mode = Mode::Instantiated;
-            s.params = Params::default();
-            s.tolerance = None;
-            s.start_time = 0.0;
-            s.stop_time = None;
-            s.last_successful_time = 0.0;
-            s.sim = None;
-            s.outputs = None;
-            s.log_event(|| "fmi2Reset: instance as freshly instantiated".into());
-            Ok(Status::Ok)
-        })
+        self.run(Func::Reset, |s| s.simple_inner(Func::Reset))
+    }
+
+    /// Body of the calls without arguments: enter/exit initialization mode, terminate, reset.
+    pub fn simple_inner(&mut self, f: Func) -> FmiResult {
+        match f {
+            Func::EnterInitializationMode => {
+                self.mode = Mode::InitializationMode;
+                self.log_event(|| "fmi2EnterInitializationMode".into());
+            }
+            Func::ExitInitializationMode => {
+                self.ensure_sim()?;
+                self.mode = Mode::StepComplete;
+                self.last_successful_time = self.time();
+                self.log_event(|| format!("fmi2ExitInitializationMode: simulation ready at t = {}", self.time()));
+            }
+            Func::Terminate => {
+                self.mode = Mode::Terminated;
+                self.log_event(|| format!("fmi2Terminate at t = {}", self.time()));
+            }
+            Func::Reset => {
+                self.mode = Mode::Instantiated;
+                self.params = Params::default();
+                self.tolerance = None;
+                self.start_time = 0.0;
+                self.stop_time = None;
+                self.last_successful_time = 0.0;
+                self.sim = None;
+                self.outputs = None;
+                self.log_event(|| "fmi2Reset: instance as freshly instantiated".into());
+            }
+            other => return Err(Fail::fatal(format!("internal: {} is not a simple call", other.name()))),
+        }
+        Ok(Status::Ok)
     }
 
     fn settings(&self) -> SolverSettings {
@@ -1039,12 +1048,6 @@ impl Instance {
         )))
     }
 
-    /// Logs a discard of a status inquiry without touching the mode.
-    pub fn note_discard(&self, f: Func, msg: &str) -> Status {
-        self.log(Status::Discard, CAT_DISCARD, &format!("{}: {msg}", f.name()));
-        Status::Discard
-    }
-
     // ------------------------------------------------------------------ FMU state
 
     /// Body of fmi2GetFMUstate.
@@ -1062,35 +1065,42 @@ impl Instance {
         Ok(s)
     }
 
-    /// A simulation in the state of `s` (for restore or validation).
-    fn simulation_for(&self, s: &Snapshot) -> Result<Option<Simulation>, Fail> {
+    fn settings_for(s: &Snapshot) -> SolverSettings {
+        match s.tolerance {
+            Some(t) => SolverSettings::with_rtol(&s.params, t),
+            None => SolverSettings::from_params(&s.params),
+        }
+    }
+
+    /// A new simulation in the state of `s` (None if `s` has none yet).
+    fn simulation_for(s: &Snapshot) -> Result<Option<Simulation>, Fail> {
         let Some(st) = &s.sim else {
             return Ok(None);
         };
-        let settings = match s.tolerance {
-            Some(t) => SolverSettings::with_rtol(&s.params, t),
-            None => SolverSettings::from_params(&s.params),
-        };
-        let mut sim = match &self.sim {
-            Some(cur) if cur.model().params == s.params && *cur.settings() == settings => cur.clone(),
-            _ => Simulation::with_settings(&s.params, settings)
-                .map_err(|e| Fail::error(format!("the FMU state's parameters do not build a model: {e}")))?,
-        };
+        let mut sim = Simulation::with_settings(&s.params, Self::settings_for(s))
+            .map_err(|e| Fail::error(format!("the FMU state's parameters do not build a model: {e}")))?;
         sim.restore_state(st)
             .map_err(|e| Fail::error(format!("the FMU state does not fit its model: {e}")))?;
         Ok(Some(sim))
     }
 
-    /// Body of fmi2SetFMUstate.
+    /// Body of fmi2SetFMUstate. The current simulation is reused when it has the same
+    /// parameters and solver settings (restoring its state), otherwise a new one is built.
     pub fn set_fmu_state_inner(&mut self, s: &Snapshot) -> FmiResult {
-        let sim = self.simulation_for(s)?;
+        let settings = Self::settings_for(s);
+        match (&s.sim, self.sim.as_mut()) {
+            (Some(st), Some(cur)) if cur.model().params == s.params && *cur.settings() == settings => {
+                cur.restore_state(st)
+                    .map_err(|e| Fail::error(format!("the FMU state does not fit its model: {e}")))?;
+            }
+            _ => self.sim = Self::simulation_for(s)?,
+        }
         self.mode = s.mode;
         self.params = s.params.clone();
         self.tolerance = s.tolerance;
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.last_successful_time = s.last_successful_time;
-        self.sim = sim;
         self.outputs = None;
         self.log_event(|| format!("fmi2SetFMUstate: back at t = {} (state {})", self.time(), self.mode.name()));
         Ok(Status::Ok)
@@ -1104,7 +1114,7 @@ impl Instance {
     /// Body of fmi2DeSerializeFMUstate: decodes and checks that the state restores.
     pub fn deserialize_inner(&mut self, bytes: &[u8]) -> Result<Snapshot, Fail> {
         let s = state::decode(bytes, GUID).map_err(Fail::error)?;
-        self.simulation_for(&s)?;
+        Self::simulation_for(&s)?;
         Ok(s)
     }
 

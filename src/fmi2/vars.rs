@@ -149,9 +149,12 @@ pub fn to_param_value(conv: Conv, value: Value) -> Result<toml::Value, String> {
             None => return Err("allowed: 1 = Hd-BD, 2 = Eq-BD, 3 = Ec-BD".into()),
         },
         (Conv::Shaper, Value::Integer(i)) => match ShaperKind::from_code(i) {
-            Some(ShaperKind::Conventional) => toml::Value::String("conventional".into()),
-            Some(ShaperKind::Tsrbm) => toml::Value::String("tsrbm".into()),
-            None => return Err("allowed: 0 = conventional RBM, 1 = TS-RBM".into()),
+            Some(k) => toml::Value::String(k.name().into()),
+            None => {
+                return Err(
+                    "allowed: 0 = conventional RBM, 1 = TS-RBM, 2 = rate limit, 3 = two-stage, 4 = input-shaped".into(),
+                )
+            }
         },
         (Conv::TsForm, Value::Integer(i)) => match i {
             0 => toml::Value::String("smooth".into()),
