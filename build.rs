@@ -196,7 +196,10 @@ fn main() {
             table.model.modelIdentifier
         ));
     }
-    if !matches!(table.model.variableNamingConvention.as_str(), "flat" | "structured") {
+    if !matches!(
+        table.model.variableNamingConvention.as_str(),
+        "flat" | "structured"
+    ) {
         fail("variableNamingConvention must be flat or structured".into());
     }
 
@@ -204,13 +207,19 @@ fn main() {
     if units.len() != table.unit.len() {
         fail("duplicate unit names".into());
     }
-    let types: BTreeMap<&str, &TypeDef> = table.types.iter().map(|t| (t.name.as_str(), t)).collect();
+    let types: BTreeMap<&str, &TypeDef> =
+        table.types.iter().map(|t| (t.name.as_str(), t)).collect();
     if types.len() != table.types.len() {
         fail("duplicate type names".into());
     }
     for t in &table.types {
         if let Some(u) = &t.unit {
-            check_unit(&units, u, t.display_unit.as_deref(), &format!("type {}", t.name));
+            check_unit(
+                &units,
+                u,
+                t.display_unit.as_deref(),
+                &format!("type {}", t.name),
+            );
         }
         if !matches!(t.base.as_str(), "Real" | "Integer") {
             fail(format!("type {}: base must be Real or Integer", t.name));
@@ -225,9 +234,16 @@ fn main() {
 
     let xml = model_description(&table, &vars, &guid);
     std::fs::write(out_dir.join("modelDescription.xml"), &xml).expect("write modelDescription.xml");
-    std::fs::write(out_dir.join("vars_table.rs"), rust_table(&table, &vars, &guid)).expect("write vars_table.rs");
-    std::fs::write(out_dir.join("index.html"), documentation(&template, &table, &vars, &guid))
-        .expect("write index.html");
+    std::fs::write(
+        out_dir.join("vars_table.rs"),
+        rust_table(&table, &vars, &guid),
+    )
+    .expect("write vars_table.rs");
+    std::fs::write(
+        out_dir.join("index.html"),
+        documentation(&template, &table, &vars, &guid),
+    )
+    .expect("write index.html");
 }
 
 fn check_unit(units: &BTreeMap<&str, &Unit>, unit: &str, display: Option<&str>, who: &str) {
@@ -236,7 +252,9 @@ fn check_unit(units: &BTreeMap<&str, &Unit>, unit: &str, display: Option<&str>, 
     };
     if let Some(d) = display {
         if !u.display.iter().any(|x| x.name == d) {
-            fail(format!("{who}: display unit {d:?} is not a display unit of {unit:?}"));
+            fail(format!(
+                "{who}: display unit {d:?} is not a display unit of {unit:?}"
+            ));
         }
     }
 }
@@ -247,7 +265,10 @@ fn expand(table: &Table, types: &BTreeMap<&str, &TypeDef>) -> Vec<Var> {
         let count = s.count.unwrap_or(1);
         let templated = s.name.contains("{i}");
         if templated != s.count.is_some() {
-            fail(format!("{}: `count` and a \"{{i}}\" in the name go together", s.name));
+            fail(format!(
+                "{}: `count` and a \"{{i}}\" in the name go together",
+                s.name
+            ));
         }
         let ty = s.ty.clone();
         if !matches!(ty.as_str(), "Real" | "Integer" | "Boolean") {
@@ -255,23 +276,47 @@ fn expand(table: &Table, types: &BTreeMap<&str, &TypeDef>) -> Vec<Var> {
         }
         let decl = s.declared_type.as_deref().map(|d| {
             let Some(t) = types.get(d) else {
-                fail(format!("{}: declared_type {d:?} is not defined in [[type]]", s.name));
+                fail(format!(
+                    "{}: declared_type {d:?} is not defined in [[type]]",
+                    s.name
+                ));
             };
             if t.base != ty {
-                fail(format!("{}: declared_type {d} is a {}, the variable a {ty}", s.name, t.base));
+                fail(format!(
+                    "{}: declared_type {d} is a {}, the variable a {ty}",
+                    s.name, t.base
+                ));
             }
             *t
         });
-        let variability = s.variability.clone().unwrap_or_else(|| match (s.causality.as_str(), ty.as_str()) {
-            ("parameter", _) => "fixed".into(),
-            (_, "Real") => "continuous".into(),
-            _ => "discrete".into(),
-        });
-        let initial = if s.causality == "parameter" { "exact" } else { "calculated" };
+        let variability =
+            s.variability
+                .clone()
+                .unwrap_or_else(|| match (s.causality.as_str(), ty.as_str()) {
+                    ("parameter", _) => "fixed".into(),
+                    (_, "Real") => "continuous".into(),
+                    _ => "discrete".into(),
+                });
+        let initial = if s.causality == "parameter" {
+            "exact"
+        } else {
+            "calculated"
+        };
         let unit = s.unit.clone().or_else(|| decl.and_then(|t| t.unit.clone()));
-        let display_unit = s.display_unit.clone().or_else(|| decl.and_then(|t| t.display_unit.clone()));
-        let min = s.min.as_ref().map(|v| num(v, &s.name)).or(decl.and_then(|t| t.min));
-        let max = s.max.as_ref().map(|v| num(v, &s.name)).or(decl.and_then(|t| t.max));
+        let display_unit = s
+            .display_unit
+            .clone()
+            .or_else(|| decl.and_then(|t| t.display_unit.clone()));
+        let min = s
+            .min
+            .as_ref()
+            .map(|v| num(v, &s.name))
+            .or(decl.and_then(|t| t.min));
+        let max = s
+            .max
+            .as_ref()
+            .map(|v| num(v, &s.name))
+            .or(decl.and_then(|t| t.max));
         let start = s.start.as_ref().map(|v| match (ty.as_str(), v) {
             ("Real", v) => Start::Real(num(v, &s.name)),
             ("Integer", toml::Value::Integer(i)) => Start::Integer(*i),
@@ -345,7 +390,9 @@ fn physics_default(v: &Var, physics: &toml::Table) -> Option<(Start, f64)> {
             // spec §4.2: Δb = j_bn / (2 cos β_b), β_b = atan(tan β cos α_t), α_t = atan(tan α_n / cos β)
             let g = |k: &str| {
                 num(
-                    physics.get(k).unwrap_or_else(|| fail(format!("{PHYSICS} has no {k}"))),
+                    physics
+                        .get(k)
+                        .unwrap_or_else(|| fail(format!("{PHYSICS} has no {k}"))),
                     k,
                 )
             };
@@ -353,14 +400,25 @@ fn physics_default(v: &Var, physics: &toml::Table) -> Option<(Start, f64)> {
             let alpha_n = g("normal_pressure_angle_deg").to_radians();
             let alpha_t = (alpha_n.tan() / beta.cos()).atan();
             let beta_b = (beta.tan() * alpha_t.cos()).atan();
-            Some((Start::Real(g("backlash_normal_total_mm") * 1e-3 / (2.0 * beta_b.cos())), 1e-9))
+            Some((
+                Start::Real(g("backlash_normal_total_mm") * 1e-3 / (2.0 * beta_b.cos())),
+                1e-9,
+            ))
         }
         (_, None) => None,
-        (c, Some(x)) => fail(format!("{}: conv {c:?} does not fit the physics default {x}", v.name)),
+        (c, Some(x)) => fail(format!(
+            "{}: conv {c:?} does not fit the physics default {x}",
+            v.name
+        )),
     }
 }
 
-fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>, _types: &BTreeMap<&str, &TypeDef>, physics: &toml::Table) {
+fn check(
+    vars: &[Var],
+    units: &BTreeMap<&str, &Unit>,
+    _types: &BTreeMap<&str, &TypeDef>,
+    physics: &toml::Table,
+) {
     let mut names = BTreeSet::new();
     let mut consts = BTreeSet::new();
     let mut vrs = BTreeMap::new();
@@ -369,16 +427,32 @@ fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>, _types: &BTreeMap<&str, &T
             fail(format!("duplicate variable name {:?}", v.name));
         }
         if !consts.insert(const_name(&v.name)) {
-            fail(format!("variable {:?} gives a duplicate constant name {}", v.name, const_name(&v.name)));
+            fail(format!(
+                "variable {:?} gives a duplicate constant name {}",
+                v.name,
+                const_name(&v.name)
+            ));
         }
         if let Some(other) = vrs.insert(v.vr, v.name.clone()) {
-            fail(format!("duplicate value reference {} ({} and {})", v.vr, other, v.name));
+            fail(format!(
+                "duplicate value reference {} ({} and {})",
+                v.vr, other, v.name
+            ));
         }
         if v.vr > 60000 {
-            fail(format!("{}: value reference {} too large for the index table", v.name, v.vr));
+            fail(format!(
+                "{}: value reference {} too large for the index table",
+                v.name, v.vr
+            ));
         }
-        let ok_name = v.name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
-            && v.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let ok_name = v
+            .name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic())
+            && v.name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !ok_name {
             fail(format!("{:?} is not a plain identifier", v.name));
         }
@@ -388,15 +462,24 @@ fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>, _types: &BTreeMap<&str, &T
             fail(format!("{}: display_unit without unit", v.name));
         }
         if v.ty != "Real" && (v.unit.is_some() || v.display_unit.is_some()) {
-            fail(format!("{}: only Real variables carry units in FMI 2.0", v.name));
+            fail(format!(
+                "{}: only Real variables carry units in FMI 2.0",
+                v.name
+            ));
         }
         match v.causality.as_str() {
             "parameter" => {
                 if v.variability != "fixed" {
-                    fail(format!("{}: parameters are fixed (set before initialization only)", v.name));
+                    fail(format!(
+                        "{}: parameters are fixed (set before initialization only)",
+                        v.name
+                    ));
                 }
                 if v.key.is_none() || v.out.is_some() {
-                    fail(format!("{}: a parameter needs `key` (a Params key) and no `out`", v.name));
+                    fail(format!(
+                        "{}: a parameter needs `key` (a Params key) and no `out`",
+                        v.name
+                    ));
                 }
                 let Some(start) = &v.start else {
                     fail(format!("{}: a parameter needs a start value", v.name));
@@ -408,18 +491,29 @@ fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>, _types: &BTreeMap<&str, &T
                 };
                 if let Some(x) = x {
                     if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
-                        fail(format!("{}: start {x} outside [{:?}, {:?}]", v.name, v.min, v.max));
+                        fail(format!(
+                            "{}: start {x} outside [{:?}, {:?}]",
+                            v.name, v.min, v.max
+                        ));
                     }
                 }
-                if !matches!(v.conv.as_str(), "" | "kmh" | "distribution" | "shaper" | "ts_form" | "half_backlash") {
+                if !matches!(
+                    v.conv.as_str(),
+                    "" | "kmh" | "distribution" | "shaper" | "ts_form" | "half_backlash"
+                ) {
                     fail(format!("{}: unknown conv {:?}", v.name, v.conv));
                 }
                 if (v.conv == "half_backlash") != v.derived.is_some() {
-                    fail(format!("{}: `derived` goes with conv = \"half_backlash\"", v.name));
+                    fail(format!(
+                        "{}: `derived` goes with conv = \"half_backlash\"",
+                        v.name
+                    ));
                 }
                 if let Some((want, rel)) = physics_default(v, physics) {
                     let same = match (start, &want) {
-                        (Start::Real(a), Start::Real(b)) => (a - b).abs() <= rel * b.abs().max(f64::MIN_POSITIVE),
+                        (Start::Real(a), Start::Real(b)) => {
+                            (a - b).abs() <= rel * b.abs().max(f64::MIN_POSITIVE)
+                        }
                         (a, b) => a == b,
                     };
                     if !same {
@@ -434,22 +528,41 @@ fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>, _types: &BTreeMap<&str, &T
                 }
             }
             "output" => {
-                let want = if v.ty == "Real" { "continuous" } else { "discrete" };
+                let want = if v.ty == "Real" {
+                    "continuous"
+                } else {
+                    "discrete"
+                };
                 if v.variability != want {
-                    fail(format!("{}: a {} output has variability {want}", v.name, v.ty));
+                    fail(format!(
+                        "{}: a {} output has variability {want}",
+                        v.name, v.ty
+                    ));
                 }
                 if v.start.is_some() {
-                    fail(format!("{}: outputs are calculated: no start value", v.name));
+                    fail(format!(
+                        "{}: outputs are calculated: no start value",
+                        v.name
+                    ));
                 }
                 if v.out.is_none() || v.key.is_some() {
-                    fail(format!("{}: an output needs `out` (an Outputs field) and no `key`", v.name));
+                    fail(format!(
+                        "{}: an output needs `out` (an Outputs field) and no `key`",
+                        v.name
+                    ));
                 }
                 let out = v.out.as_deref().unwrap_or("");
                 if out.starts_with("contact_") != (v.ty == "Integer") {
-                    fail(format!("{}: Integer outputs are the contact states", v.name));
+                    fail(format!(
+                        "{}: Integer outputs are the contact states",
+                        v.name
+                    ));
                 }
             }
-            c => fail(format!("{}: causality {c:?} not supported (parameter or output)", v.name)),
+            c => fail(format!(
+                "{}: causality {c:?} not supported (parameter or output)",
+                v.name
+            )),
         }
     }
 }
@@ -465,12 +578,25 @@ fn fmt_f64(x: f64) -> String {
 }
 
 fn canonical_string(table: &Table, vars: &[Var]) -> String {
-    let mut s = format!("fmi2|{}|{}|", table.model.modelName, table.model.modelIdentifier);
+    let mut s = format!(
+        "fmi2|{}|{}|",
+        table.model.modelName, table.model.modelIdentifier
+    );
     for v in vars {
         let _ = write!(
             s,
             "{}|{}|{}|{}|{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?};",
-            v.name, v.vr, v.ty, v.causality, v.variability, v.unit, v.min, v.max, v.start, v.key, v.conv
+            v.name,
+            v.vr,
+            v.ty,
+            v.causality,
+            v.variability,
+            v.unit,
+            v.min,
+            v.max,
+            v.start,
+            v.key,
+            v.conv
         );
     }
     s
@@ -485,7 +611,14 @@ fn guid_of(s: &str) -> String {
         h = h.wrapping_mul(prime);
     }
     let x = format!("{h:032x}");
-    format!("{{{}-{}-{}-{}-{}}}", &x[0..8], &x[8..12], &x[12..16], &x[16..20], &x[20..32])
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &x[0..8],
+        &x[8..12],
+        &x[12..16],
+        &x[16..20],
+        &x[20..32]
+    )
 }
 
 fn esc(s: &str) -> String {
@@ -528,11 +661,19 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         }
         let _ = writeln!(x, r#"    <Unit name="{}">"#, esc(&u.name));
         if !u.base.is_empty() {
-            let attrs: Vec<String> = u.base.iter().map(|(k, v)| format!(r#"{k}="{v}""#)).collect();
+            let attrs: Vec<String> = u
+                .base
+                .iter()
+                .map(|(k, v)| format!(r#"{k}="{v}""#))
+                .collect();
             let _ = writeln!(x, "      <BaseUnit {}/>", attrs.join(" "));
         }
         for d in &u.display {
-            let off = if d.offset != 0.0 { format!(r#" offset="{}""#, fmt_f64(d.offset)) } else { String::new() };
+            let off = if d.offset != 0.0 {
+                format!(r#" offset="{}""#, fmt_f64(d.offset))
+            } else {
+                String::new()
+            };
             let _ = writeln!(
                 x,
                 r#"      <DisplayUnit name="{}" factor="{}"{off}/>"#,
@@ -557,10 +698,26 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         }
         let int = t.base == "Integer";
         if let Some(v) = t.min {
-            let _ = write!(a, r#" min="{}""#, if int { format!("{}", v as i64) } else { fmt_f64(v) });
+            let _ = write!(
+                a,
+                r#" min="{}""#,
+                if int {
+                    format!("{}", v as i64)
+                } else {
+                    fmt_f64(v)
+                }
+            );
         }
         if let Some(v) = t.max {
-            let _ = write!(a, r#" max="{}""#, if int { format!("{}", v as i64) } else { fmt_f64(v) });
+            let _ = write!(
+                a,
+                r#" max="{}""#,
+                if int {
+                    format!("{}", v as i64)
+                } else {
+                    fmt_f64(v)
+                }
+            );
         }
         let _ = writeln!(x, r#"    <SimpleType name="{}">"#, esc(&t.name));
         let _ = writeln!(x, "      <{}{a}/>", t.base);
@@ -569,7 +726,12 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
     let _ = writeln!(x, "  </TypeDefinitions>");
     let _ = writeln!(x, "  <LogCategories>");
     for c in &table.category {
-        let _ = writeln!(x, r#"    <Category name="{}" description="{}"/>"#, esc(&c.name), esc(&c.description));
+        let _ = writeln!(
+            x,
+            r#"    <Category name="{}" description="{}"/>"#,
+            esc(&c.name),
+            esc(&c.description)
+        );
     }
     let _ = writeln!(x, "  </LogCategories>");
     let e = &table.experiment;
@@ -607,10 +769,26 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         let int = v.ty == "Integer";
         if v.ty != "Boolean" {
             if let Some(m) = v.min {
-                let _ = write!(a, r#" min="{}""#, if int { format!("{}", m as i64) } else { fmt_f64(m) });
+                let _ = write!(
+                    a,
+                    r#" min="{}""#,
+                    if int {
+                        format!("{}", m as i64)
+                    } else {
+                        fmt_f64(m)
+                    }
+                );
             }
             if let Some(m) = v.max {
-                let _ = write!(a, r#" max="{}""#, if int { format!("{}", m as i64) } else { fmt_f64(m) });
+                let _ = write!(
+                    a,
+                    r#" max="{}""#,
+                    if int {
+                        format!("{}", m as i64)
+                    } else {
+                        fmt_f64(m)
+                    }
+                );
             }
         }
         match &v.start {
@@ -655,24 +833,56 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
 
 fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
     let mut r = String::new();
-    let _ = writeln!(r, "// Generated by build.rs from modelDescription/variables.toml: do not edit.");
-    let _ = writeln!(r, "/// GUID of this build's model description (hash of the variable table).");
+    let _ = writeln!(
+        r,
+        "// Generated by build.rs from modelDescription/variables.toml: do not edit."
+    );
+    let _ = writeln!(
+        r,
+        "/// GUID of this build's model description (hash of the variable table)."
+    );
     let _ = writeln!(r, "pub const GUID: &str = {guid:?};");
     let _ = writeln!(r, "/// The FMI modelIdentifier.");
-    let _ = writeln!(r, "pub const MODEL_IDENTIFIER: &str = {:?};", table.model.modelIdentifier);
+    let _ = writeln!(
+        r,
+        "pub const MODEL_IDENTIFIER: &str = {:?};",
+        table.model.modelIdentifier
+    );
     let _ = writeln!(r, "/// The FMI modelName.");
-    let _ = writeln!(r, "pub const MODEL_NAME: &str = {:?};", table.model.modelName);
+    let _ = writeln!(
+        r,
+        "pub const MODEL_NAME: &str = {:?};",
+        table.model.modelName
+    );
     let e = &table.experiment;
-    let _ = writeln!(r, "/// DefaultExperiment: startTime, stopTime, tolerance, stepSize.");
+    let _ = writeln!(
+        r,
+        "/// DefaultExperiment: startTime, stopTime, tolerance, stepSize."
+    );
     let _ = writeln!(
         r,
         "pub const DEFAULT_EXPERIMENT: [f64; 4] = [{:?}, {:?}, {:?}, {:?}];",
         e.startTime, e.stopTime, e.tolerance, e.stepSize
     );
-    let cats: Vec<String> = table.category.iter().map(|c| format!("{:?}", c.name)).collect();
-    let _ = writeln!(r, "/// The LogCategories of the model description, in order.");
-    let _ = writeln!(r, "pub const LOG_CATEGORIES: [&str; {}] = [{}];", cats.len(), cats.join(", "));
-    let _ = writeln!(r, "/// Value references of every variable, by upper-cased name.");
+    let cats: Vec<String> = table
+        .category
+        .iter()
+        .map(|c| format!("{:?}", c.name))
+        .collect();
+    let _ = writeln!(
+        r,
+        "/// The LogCategories of the model description, in order."
+    );
+    let _ = writeln!(
+        r,
+        "pub const LOG_CATEGORIES: [&str; {}] = [{}];",
+        cats.len(),
+        cats.join(", ")
+    );
+    let _ = writeln!(
+        r,
+        "/// Value references of every variable, by upper-cased name."
+    );
     let _ = writeln!(r, "pub mod vr {{");
     for v in vars {
         let _ = writeln!(r, "    /// `{}` ({}, {}).", v.name, v.ty, v.causality);
@@ -694,22 +904,38 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
                 ("Integer", "distribution" | "shaper") => format!("Value::Integer(p.{key}.code())"),
                 ("Integer", "ts_form") => format!("Value::Integer(ts_form_code(p.{key}))"),
                 ("Boolean", "") => format!("Value::Boolean(p.{key})"),
-                (t, c) => fail(format!("{}: no accessor for type {t} with conv {c:?}", v.name)),
+                (t, c) => fail(format!(
+                    "{}: no accessor for type {t} with conv {c:?}",
+                    v.name
+                )),
             };
             let _ = writeln!(r, "fn get_{}(p: &Params) -> Value {{\n    {body}\n}}", v.vr);
         } else {
             let out = v.out.as_deref().unwrap_or("");
             let (body, uses_model) = match (out, v.slot) {
-                ("contact_sun", Some(i)) => (format!("Value::Integer(contact_state(o.delta_s[{i}], m.db_s))"), true),
-                ("contact_ring", Some(i)) => (format!("Value::Integer(contact_state(o.delta_r[{i}], m.db_r))"), true),
+                ("contact_sun", Some(i)) => (
+                    format!("Value::Integer(contact_state(o.delta_s[{i}], m.db_s))"),
+                    true,
+                ),
+                ("contact_ring", Some(i)) => (
+                    format!("Value::Integer(contact_state(o.delta_r[{i}], m.db_r))"),
+                    true,
+                ),
                 (f, Some(i)) => (format!("Value::Real(o.{f}[{i}])"), false),
                 (f, None) => (format!("Value::Real(o.{f})"), false),
             };
             let m = if uses_model { "m" } else { "_m" };
-            let _ = writeln!(r, "fn out_{}(o: &Outputs, {m}: &Model) -> Value {{\n    {body}\n}}", v.vr);
+            let _ = writeln!(
+                r,
+                "fn out_{}(o: &Outputs, {m}: &Model) -> Value {{\n    {body}\n}}",
+                v.vr
+            );
         }
     }
-    let _ = writeln!(r, "/// Every scalar variable, in the order of ModelVariables.");
+    let _ = writeln!(
+        r,
+        "/// Every scalar variable, in the order of ModelVariables."
+    );
     let _ = writeln!(r, "pub static VARIABLES: [Variable; {}] = [", vars.len());
     for v in vars {
         let opt = |x: Option<f64>| x.map_or("None".to_string(), |x| format!("Some({x:?})"));
@@ -760,9 +986,16 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
     }
     let _ = writeln!(r, "/// Largest value reference.");
     let _ = writeln!(r, "pub const MAX_VR: usize = {max_vr};");
-    let _ = writeln!(r, "/// Index into [`VARIABLES`] by value reference (`u16::MAX` = none).");
+    let _ = writeln!(
+        r,
+        "/// Index into [`VARIABLES`] by value reference (`u16::MAX` = none)."
+    );
     let idx: Vec<String> = index.iter().map(|i| i.to_string()).collect();
-    let _ = writeln!(r, "pub static VR_INDEX: [u16; MAX_VR + 1] = [{}];", idx.join(", "));
+    let _ = writeln!(
+        r,
+        "pub static VR_INDEX: [u16; MAX_VR + 1] = [{}];",
+        idx.join(", ")
+    );
     r
 }
 
@@ -819,7 +1052,12 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
     }
     let mut cats = String::new();
     for c in &table.category {
-        let _ = writeln!(cats, "<tr><td><code>{}</code></td><td>{}</td></tr>", esc(&c.name), esc(&c.description));
+        let _ = writeln!(
+            cats,
+            "<tr><td><code>{}</code></td><td>{}</td></tr>",
+            esc(&c.name),
+            esc(&c.description)
+        );
     }
     let e = &table.experiment;
     let n_par = vars.iter().filter(|v| v.causality == "parameter").count();
@@ -827,7 +1065,10 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
         .replace("{{MODEL_NAME}}", &esc(&table.model.modelName))
         .replace("{{MODEL_IDENTIFIER}}", &esc(&table.model.modelIdentifier))
         .replace("{{DESCRIPTION}}", &esc(&table.model.description))
-        .replace("{{VERSION}}", &esc(&std::env::var("CARGO_PKG_VERSION").unwrap_or_default()))
+        .replace(
+            "{{VERSION}}",
+            &esc(&std::env::var("CARGO_PKG_VERSION").unwrap_or_default()),
+        )
         .replace("{{GUID}}", guid)
         .replace("{{N_VARIABLES}}", &vars.len().to_string())
         .replace("{{N_PARAMETERS}}", &n_par.to_string())

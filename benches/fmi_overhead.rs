@@ -188,9 +188,20 @@ fn summary() {
     let rewind = median(31, || f.rewind());
     let us = |x: f64| x * 1e6;
     println!("\n==== FMI overhead summary (medians of 31 runs, {N} points over {SPAN} s from t = {T0} s)");
-    println!("fmi2DoStep x{N} (1e-5 s):      {:9.1} µs  ({:.3} µs per call)", us(fmi_tiny - rewind), us(fmi_tiny - rewind) / N as f64);
-    println!("advance_to x{N} (core only):   {:9.1} µs  ({:.3} µs per call)", us(core_tiny - rewind), us(core_tiny - rewind) / N as f64);
-    println!("fmi2DoStep x1 (10 ms):          {:9.1} µs", us(fmi_one - rewind));
+    println!(
+        "fmi2DoStep x{N} (1e-5 s):      {:9.1} µs  ({:.3} µs per call)",
+        us(fmi_tiny - rewind),
+        us(fmi_tiny - rewind) / N as f64
+    );
+    println!(
+        "advance_to x{N} (core only):   {:9.1} µs  ({:.3} µs per call)",
+        us(core_tiny - rewind),
+        us(core_tiny - rewind) / N as f64
+    );
+    println!(
+        "fmi2DoStep x1 (10 ms):          {:9.1} µs",
+        us(fmi_one - rewind)
+    );
     println!(
         "FMI-layer overhead per doStep:  {:.3} µs (fmi tiny − core tiny) / {N}",
         us(fmi_tiny - core_tiny) / N as f64
@@ -202,7 +213,8 @@ fn summary() {
 
     // memory: heap of one initialized instance, plus the serialized state
     let before = LIVE.load(Ordering::Relaxed);
-    let mut inst = Instance::instantiate("mem", 1, GUID, None, false, false, Box::new(NoLog)).unwrap();
+    let mut inst =
+        Instance::instantiate("mem", 1, GUID, None, false, false, Box::new(NoLog)).unwrap();
     assert_eq!(inst.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
     assert_eq!(inst.exit_initialization_mode(), Status::Ok);

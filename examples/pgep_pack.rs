@@ -36,11 +36,28 @@ fn check(s: Status, what: &str) -> Result<(), String> {
 /// The default experiment sampled every 1 ms: CSV text.
 fn reference_csv() -> Result<String, String> {
     let [start, stop, tol, _] = DEFAULT_EXPERIMENT;
-    let mut inst = Instance::instantiate("pack", FMI2_CO_SIMULATION, GUID, None, false, false, Box::new(NoLog))
-        .ok_or("fmi2Instantiate failed")?;
-    check(inst.setup_experiment(Some(tol), start, Some(stop)), "fmi2SetupExperiment")?;
-    check(inst.enter_initialization_mode(), "fmi2EnterInitializationMode")?;
-    check(inst.exit_initialization_mode(), "fmi2ExitInitializationMode")?;
+    let mut inst = Instance::instantiate(
+        "pack",
+        FMI2_CO_SIMULATION,
+        GUID,
+        None,
+        false,
+        false,
+        Box::new(NoLog),
+    )
+    .ok_or("fmi2Instantiate failed")?;
+    check(
+        inst.setup_experiment(Some(tol), start, Some(stop)),
+        "fmi2SetupExperiment",
+    )?;
+    check(
+        inst.enter_initialization_mode(),
+        "fmi2EnterInitializationMode",
+    )?;
+    check(
+        inst.exit_initialization_mode(),
+        "fmi2ExitInitializationMode",
+    )?;
     let vrs: Vec<u32> = CONTRACT.iter().map(|c| c.1).collect();
     let mut row = vec![0.0; vrs.len()];
     let mut csv = String::from("time");
@@ -75,17 +92,23 @@ fn run() -> Result<(), String> {
         match a.as_str() {
             "--so" => so = args.next().map(PathBuf::from),
             "--out" => out = args.next().map(PathBuf::from).ok_or("--out needs a path")?,
-            _ => return Err(format!("unknown argument {a:?} (usage: --so LIB --out FMU)")),
+            _ => {
+                return Err(format!(
+                    "unknown argument {a:?} (usage: --so LIB --out FMU)"
+                ))
+            }
         }
     }
     let so = so.ok_or("--so path/to/libpgep.so is required")?;
     let lib = std::fs::read(&so).map_err(|e| format!("cannot read {}: {e}", so.display()))?;
     let csv = reference_csv()?;
     if let Some(dir) = out.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
     let tmp = out.with_extension("fmu.tmp");
-    let file = std::fs::File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
+    let file =
+        std::fs::File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = |mode: u32| {
         zip::write::SimpleFileOptions::default()
@@ -94,17 +117,32 @@ fn run() -> Result<(), String> {
             .unix_permissions(mode)
     };
     let entries: [(&str, &[u8], u32); 4] = [
-        ("modelDescription.xml", MODEL_DESCRIPTION_XML.as_bytes(), 0o644),
+        (
+            "modelDescription.xml",
+            MODEL_DESCRIPTION_XML.as_bytes(),
+            0o644,
+        ),
         ("binaries/linux64/pgep.so", &lib, 0o755),
-        ("documentation/index.html", DOCUMENTATION_HTML.as_bytes(), 0o644),
-        ("documentation/reference_default_experiment.csv", csv.as_bytes(), 0o644),
+        (
+            "documentation/index.html",
+            DOCUMENTATION_HTML.as_bytes(),
+            0o644,
+        ),
+        (
+            "documentation/reference_default_experiment.csv",
+            csv.as_bytes(),
+            0o644,
+        ),
     ];
     for (name, bytes, mode) in entries {
-        zip.start_file(name, opts(mode)).map_err(|e| format!("zip {name}: {e}"))?;
-        zip.write_all(bytes).map_err(|e| format!("zip {name}: {e}"))?;
+        zip.start_file(name, opts(mode))
+            .map_err(|e| format!("zip {name}: {e}"))?;
+        zip.write_all(bytes)
+            .map_err(|e| format!("zip {name}: {e}"))?;
     }
     zip.finish().map_err(|e| format!("zip: {e}"))?;
-    std::fs::rename(&tmp, &out).map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), out.display()))?;
+    std::fs::rename(&tmp, &out)
+        .map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), out.display()))?;
     println!("wrote {} (GUID {GUID})", out.display());
     Ok(())
 }

@@ -12,6 +12,7 @@ pub mod gear;
 pub mod metrics;
 pub mod model;
 pub mod modes;
+pub mod optimize;
 pub mod params;
 pub mod shaper;
 pub mod sim;

@@ -8,12 +8,22 @@ use pgep::fmi2::vars::vr;
 use std::ffi::CStr;
 
 const CONTRACT: [Vr; 6] = [vr::V, vr::A, vr::JERK, vr::A_RP, vr::T_M, vr::T_HYD];
-const GEAR: [Vr; 6] = [vr::DELTA_S1, vr::DELTA_R1, vr::F_S1, vr::F_R1, vr::A_RP, vr::W_RING];
+const GEAR: [Vr; 6] = [
+    vr::DELTA_S1,
+    vr::DELTA_R1,
+    vr::F_S1,
+    vr::F_R1,
+    vr::A_RP,
+    vr::W_RING,
+];
 
 fn all_outputs() -> Vec<Vr> {
     pgep::fmi2::vars::VARIABLES
         .iter()
-        .filter(|v| v.causality == pgep::fmi2::vars::Causality::Output && v.ty == pgep::fmi2::vars::VarType::Real)
+        .filter(|v| {
+            v.causality == pgep::fmi2::vars::Causality::Output
+                && v.ty == pgep::fmi2::vars::VarType::Real
+        })
         .map(|v| v.vr)
         .collect()
 }
@@ -67,7 +77,11 @@ fn full_call_sequence() {
     assert!(fmu.errors().is_empty(), "{:?}", fmu.errors());
     let msgs = fmu.msgs();
     assert!(!msgs.is_empty());
-    assert!(msgs.iter().all(|m| m.format == "%s" && m.instance == "seq%s%n"), "{msgs:?}");
+    assert!(
+        msgs.iter()
+            .all(|m| m.format == "%s" && m.instance == "seq%s%n"),
+        "{msgs:?}"
+    );
 }
 
 #[test]
@@ -79,9 +93,18 @@ fn nvr_zero_with_null_arrays_is_ok() {
     let m = std::ptr::null_mut();
     unsafe {
         assert_eq!((fmi.api.fmi2GetReal)(fmu.c, n, 0, m), OK);
-        assert_eq!((fmi.api.fmi2GetInteger)(fmu.c, n, 0, std::ptr::null_mut()), OK);
-        assert_eq!((fmi.api.fmi2GetBoolean)(fmu.c, n, 0, std::ptr::null_mut()), OK);
-        assert_eq!((fmi.api.fmi2GetString)(fmu.c, n, 0, std::ptr::null_mut()), OK);
+        assert_eq!(
+            (fmi.api.fmi2GetInteger)(fmu.c, n, 0, std::ptr::null_mut()),
+            OK
+        );
+        assert_eq!(
+            (fmi.api.fmi2GetBoolean)(fmu.c, n, 0, std::ptr::null_mut()),
+            OK
+        );
+        assert_eq!(
+            (fmi.api.fmi2GetString)(fmu.c, n, 0, std::ptr::null_mut()),
+            OK
+        );
         assert_eq!((fmi.api.fmi2SetReal)(fmu.c, n, 0, std::ptr::null()), OK);
         assert_eq!((fmi.api.fmi2SetInteger)(fmu.c, n, 0, std::ptr::null()), OK);
         assert_eq!((fmi.api.fmi2SetBoolean)(fmu.c, n, 0, std::ptr::null()), OK);
@@ -192,7 +215,10 @@ fn start_time_after_zero_continues_the_scenario() {
     b.init(Some(0.2));
     assert_eq!(b.step(0.0, 0.1), OK);
     assert_eq!(a.reals(&CONTRACT), b.reals(&CONTRACT));
-    assert_eq!(a.run(0.1, 0.15, 1e-3, &CONTRACT), b.run(0.1, 0.15, 1e-3, &CONTRACT));
+    assert_eq!(
+        a.run(0.1, 0.15, 1e-3, &CONTRACT),
+        b.run(0.1, 0.15, 1e-3, &CONTRACT)
+    );
 }
 
 #[test]
@@ -205,17 +231,26 @@ fn log_categories_and_percent_signs() {
     fmu.clear();
     fmu.run(0.0, 0.25, 1e-3, &[vr::V]);
     let msgs = fmu.msgs();
-    assert!(msgs.iter().any(|m| m.category == "logSolver" && m.message.contains("accepted")));
+    assert!(msgs
+        .iter()
+        .any(|m| m.category == "logSolver" && m.message.contains("accepted")));
     assert!(
-        msgs.iter().any(|m| m.category == "logBacklash" && m.message.contains("sun mesh 1")),
+        msgs.iter()
+            .any(|m| m.category == "logBacklash" && m.message.contains("sun mesh 1")),
         "no backlash contact change logged before 0.25 s"
     );
-    assert!(msgs.iter().all(|m| m.category == "logSolver" || m.category == "logBacklash"));
+    assert!(msgs
+        .iter()
+        .all(|m| m.category == "logSolver" || m.category == "logBacklash"));
     // a '%' in a message is safe: it travels as the argument of "%s"
     let other = Fmu::new(&fmi, "pct");
     assert_eq!(other.debug_logging(true, &["%s%n%x"]), ERROR);
     let e = other.errors();
-    assert!(e.iter().any(|m| m.message.contains("%s%n%x") && m.format == "%s"), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|m| m.message.contains("%s%n%x") && m.format == "%s"),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -231,7 +266,10 @@ fn integrator_failure_is_a_discard_with_the_time_reached() {
     let (st, t) = fmu.last_successful_time();
     assert_eq!(st, OK);
     assert!((0.0..0.3).contains(&t), "{t}");
-    assert!(fmu.errors().iter().any(|m| m.status == DISCARD && m.message.contains("fmi2DoStep")));
+    assert!(fmu
+        .errors()
+        .iter()
+        .any(|m| m.status == DISCARD && m.message.contains("fmi2DoStep")));
     // stepFailed: outputs can be read, the step cannot be repeated, terminate is allowed
     assert_eq!(fmu.get_reals(&[vr::V]).0, OK);
     assert_eq!(fmu.step(t, 1e-3), ERROR);
@@ -273,7 +311,9 @@ fn communication_step_size_does_not_change_the_result() {
     let runs: Vec<_> = [1e-5, 1e-4, 1e-3].iter().map(|&h| sample(h)).collect();
     let big = sample(0.3);
     // scales: v, a, jerk, a_rp, T_m, T_hyd, delta_s1, delta_r1, F_s1, F_r1, a_rp, w_ring
-    let scale = [22.0, 1.0, 10.0, 10.0, 50.0, 1000.0, 5.7e-5, 5.7e-5, 200.0, 200.0, 10.0, 0.01];
+    let scale = [
+        22.0, 1.0, 10.0, 10.0, 50.0, 1000.0, 5.7e-5, 5.7e-5, 200.0, 200.0, 10.0, 0.01,
+    ];
     let mut worst = [0.0f64; 12];
     let reference = &runs[0];
     for other in runs[1..].iter().chain(std::iter::once(&big)) {

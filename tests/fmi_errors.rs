@@ -43,20 +43,90 @@ fn api<'a>(f: &'a Fmu) -> &'a Api {
 }
 
 const CASES: &[Case] = &[
-    Case { name: "N = 0", run: |f| f.set_int(vr::N, 0), status: ERROR, needle: Some("N = 0") },
-    Case { name: "N = 9", run: |f| f.set_int(vr::N, 9), status: ERROR, needle: Some("N = 9") },
-    Case { name: "v0 = NaN", run: |f| f.set_real(vr::V0, f64::NAN), status: ERROR, needle: Some("v0") },
-    Case { name: "v0 = +Inf", run: |f| f.set_real(vr::V0, f64::INFINITY), status: ERROR, needle: Some("v0") },
-    Case { name: "v0 = -Inf", run: |f| f.set_real(vr::V0, f64::NEG_INFINITY), status: ERROR, needle: Some("v0") },
-    Case { name: "v0 = 0", run: |f| f.set_real(vr::V0, 0.0), status: ERROR, needle: Some("initial_speed_kmh") },
-    Case { name: "T_md = NaN", run: |f| f.set_real(vr::T_MD, f64::NAN), status: ERROR, needle: Some("T_md") },
-    Case { name: "T_md above the motor envelope", run: |f| f.set_real(vr::T_MD, 300.0), status: ERROR, needle: Some("T_md") },
-    Case { name: "tsrbm_dt = 0", run: |f| f.set_real(vr::TSRBM_DT, 0.0), status: ERROR, needle: Some("tsrbm_dt") },
-    Case { name: "backlash_sun < 0", run: |f| f.set_real(vr::BACKLASH_SUN, -1e-5), status: ERROR, needle: Some("backlash_sun") },
-    Case { name: "distribution = 0", run: |f| f.set_int(vr::DISTRIBUTION, 0), status: ERROR, needle: Some("distribution") },
-    Case { name: "shaper = 2", run: |f| f.set_int(vr::SHAPER, 2), status: ERROR, needle: Some("shaper") },
-    Case { name: "mesh_stiffness_scale = 25", run: |f| f.set_real(vr::MESH_STIFFNESS_SCALE, 25.0), status: ERROR, needle: Some("mesh_stiffness_scale") },
-    Case { name: "tsrbm_c1 = Inf", run: |f| f.set_real(vr::TSRBM_C1, f64::INFINITY), status: ERROR, needle: Some("tsrbm_c1") },
+    Case {
+        name: "N = 0",
+        run: |f| f.set_int(vr::N, 0),
+        status: ERROR,
+        needle: Some("N = 0"),
+    },
+    Case {
+        name: "N = 9",
+        run: |f| f.set_int(vr::N, 9),
+        status: ERROR,
+        needle: Some("N = 9"),
+    },
+    Case {
+        name: "v0 = NaN",
+        run: |f| f.set_real(vr::V0, f64::NAN),
+        status: ERROR,
+        needle: Some("v0"),
+    },
+    Case {
+        name: "v0 = +Inf",
+        run: |f| f.set_real(vr::V0, f64::INFINITY),
+        status: ERROR,
+        needle: Some("v0"),
+    },
+    Case {
+        name: "v0 = -Inf",
+        run: |f| f.set_real(vr::V0, f64::NEG_INFINITY),
+        status: ERROR,
+        needle: Some("v0"),
+    },
+    Case {
+        name: "v0 = 0",
+        run: |f| f.set_real(vr::V0, 0.0),
+        status: ERROR,
+        needle: Some("initial_speed_kmh"),
+    },
+    Case {
+        name: "T_md = NaN",
+        run: |f| f.set_real(vr::T_MD, f64::NAN),
+        status: ERROR,
+        needle: Some("T_md"),
+    },
+    Case {
+        name: "T_md above the motor envelope",
+        run: |f| f.set_real(vr::T_MD, 300.0),
+        status: ERROR,
+        needle: Some("T_md"),
+    },
+    Case {
+        name: "tsrbm_dt = 0",
+        run: |f| f.set_real(vr::TSRBM_DT, 0.0),
+        status: ERROR,
+        needle: Some("tsrbm_dt"),
+    },
+    Case {
+        name: "backlash_sun < 0",
+        run: |f| f.set_real(vr::BACKLASH_SUN, -1e-5),
+        status: ERROR,
+        needle: Some("backlash_sun"),
+    },
+    Case {
+        name: "distribution = 0",
+        run: |f| f.set_int(vr::DISTRIBUTION, 0),
+        status: ERROR,
+        needle: Some("distribution"),
+    },
+    Case {
+        name: "shaper = 2",
+        run: |f| f.set_int(vr::SHAPER, 2),
+        status: ERROR,
+        needle: Some("shaper"),
+    },
+    Case {
+        name: "mesh_stiffness_scale = 25",
+        run: |f| f.set_real(vr::MESH_STIFFNESS_SCALE, 25.0),
+        status: ERROR,
+        needle: Some("mesh_stiffness_scale"),
+    },
+    Case {
+        name: "tsrbm_c1 = Inf",
+        run: |f| f.set_real(vr::TSRBM_C1, f64::INFINITY),
+        status: ERROR,
+        needle: Some("tsrbm_c1"),
+    },
     Case {
         name: "inconsistent parameters (hub inertia) found at exit",
         run: |f| {
@@ -69,7 +139,12 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("front_hub_inertia"),
     },
-    Case { name: "unknown vr in fmi2SetReal", run: |f| f.set_real(999_999, 1.0), status: ERROR, needle: Some("999999") },
+    Case {
+        name: "unknown vr in fmi2SetReal",
+        run: |f| f.set_real(999_999, 1.0),
+        status: ERROR,
+        needle: Some("999999"),
+    },
     Case {
         name: "unknown vr in fmi2GetReal",
         run: |f| {
@@ -88,9 +163,24 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("Integer variable N"),
     },
-    Case { name: "Real vr in fmi2SetInteger", run: |f| f.set_int(vr::V0, 3), status: ERROR, needle: Some("Real variable v0") },
-    Case { name: "Real vr in fmi2SetBoolean", run: |f| f.set_bool(vr::T_MD, true), status: ERROR, needle: Some("T_md") },
-    Case { name: "setting an output", run: |f| f.set_real(vr::V, 1.0), status: ERROR, needle: Some("v (vr 100) is an output") },
+    Case {
+        name: "Real vr in fmi2SetInteger",
+        run: |f| f.set_int(vr::V0, 3),
+        status: ERROR,
+        needle: Some("Real variable v0"),
+    },
+    Case {
+        name: "Real vr in fmi2SetBoolean",
+        run: |f| f.set_bool(vr::T_MD, true),
+        status: ERROR,
+        needle: Some("T_md"),
+    },
+    Case {
+        name: "setting an output",
+        run: |f| f.set_real(vr::V, 1.0),
+        status: ERROR,
+        needle: Some("v (vr 100) is an output"),
+    },
     Case {
         name: "fixed parameter after initialization",
         run: |f| {
@@ -157,7 +247,12 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("currentCommunicationPoint"),
     },
-    Case { name: "fmi2DoStep before initialization", run: |f| f.step(0.0, 1e-3), status: ERROR, needle: Some("fmi2DoStep: illegal call sequence") },
+    Case {
+        name: "fmi2DoStep before initialization",
+        run: |f| f.step(0.0, 1e-3),
+        status: ERROR,
+        needle: Some("fmi2DoStep: illegal call sequence"),
+    },
     Case {
         name: "fmi2DoStep in initialization mode",
         run: |f| {
@@ -167,7 +262,12 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("fmi2DoStep: illegal call sequence: not allowed in state initializationMode"),
     },
-    Case { name: "exit without enter", run: |f| f.exit(), status: ERROR, needle: Some("fmi2ExitInitializationMode: illegal") },
+    Case {
+        name: "exit without enter",
+        run: |f| f.exit(),
+        status: ERROR,
+        needle: Some("fmi2ExitInitializationMode: illegal"),
+    },
     Case {
         name: "enter twice",
         run: |f| {
@@ -186,8 +286,18 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("fmi2SetupExperiment: illegal"),
     },
-    Case { name: "fmi2GetReal when instantiated", run: |f| f.get_reals(&[vr::V]).0, status: ERROR, needle: Some("fmi2GetReal: illegal") },
-    Case { name: "fmi2Terminate when instantiated", run: |f| f.terminate(), status: ERROR, needle: Some("fmi2Terminate: illegal") },
+    Case {
+        name: "fmi2GetReal when instantiated",
+        run: |f| f.get_reals(&[vr::V]).0,
+        status: ERROR,
+        needle: Some("fmi2GetReal: illegal"),
+    },
+    Case {
+        name: "fmi2Terminate when instantiated",
+        run: |f| f.terminate(),
+        status: ERROR,
+        needle: Some("fmi2Terminate: illegal"),
+    },
     Case {
         name: "fmi2DoStep after terminate",
         run: |f| {
@@ -208,9 +318,24 @@ const CASES: &[Case] = &[
         status: ERROR,
         needle: Some("not allowed in state error"),
     },
-    Case { name: "tolerance out of range", run: |f| f.setup_tol(0.5, 0.0, None), status: ERROR, needle: Some("tolerance") },
-    Case { name: "negative start time", run: |f| f.setup_tol(1e-8, -1.0, None), status: ERROR, needle: Some("startTime") },
-    Case { name: "stop before start", run: |f| f.setup_tol(1e-8, 0.5, Some(0.1)), status: ERROR, needle: Some("stopTime") },
+    Case {
+        name: "tolerance out of range",
+        run: |f| f.setup_tol(0.5, 0.0, None),
+        status: ERROR,
+        needle: Some("tolerance"),
+    },
+    Case {
+        name: "negative start time",
+        run: |f| f.setup_tol(1e-8, -1.0, None),
+        status: ERROR,
+        needle: Some("startTime"),
+    },
+    Case {
+        name: "stop before start",
+        run: |f| f.setup_tol(1e-8, 0.5, Some(0.1)),
+        status: ERROR,
+        needle: Some("stopTime"),
+    },
     Case {
         name: "null vr[] with nvr > 0",
         run: |f| {
@@ -325,7 +450,9 @@ const CASES: &[Case] = &[
         name: "fmi2GetDirectionalDerivative",
         run: |f| {
             init(f);
-            unsafe { (api(f).fmi2GetDirectionalDerivative)(f.c, null(), 0, null(), 0, null(), null_mut()) }
+            unsafe {
+                (api(f).fmi2GetDirectionalDerivative)(f.c, null(), 0, null(), 0, null(), null_mut())
+            }
         },
         status: ERROR,
         needle: Some("fmi2GetDirectionalDerivative"),
@@ -364,7 +491,12 @@ const CASES: &[Case] = &[
         status: DISCARD,
         needle: Some("fmi2GetStatus"),
     },
-    Case { name: "unknown log category", run: |f| f.debug_logging(true, &["logFoo"]), status: ERROR, needle: Some("logFoo") },
+    Case {
+        name: "unknown log category",
+        run: |f| f.debug_logging(true, &["logFoo"]),
+        status: ERROR,
+        needle: Some("logFoo"),
+    },
 ];
 
 #[test]
@@ -376,13 +508,24 @@ fn bad_inputs_give_the_expected_status_and_a_named_message() {
         let fmu = Fmu::new(&fmi, case.name);
         let s = (case.run)(&fmu);
         if s != case.status {
-            failures.push(format!("{}: status {s}, expected {}: {:?}", case.name, case.status, fmu.errors()));
+            failures.push(format!(
+                "{}: status {s}, expected {}: {:?}",
+                case.name,
+                case.status,
+                fmu.errors()
+            ));
             continue;
         }
         if let Some(needle) = case.needle {
             let errs = fmu.errors();
-            if !errs.iter().any(|m| m.message.contains(needle) && m.format == "%s") {
-                failures.push(format!("{}: no message containing {needle:?}: {errs:?}", case.name));
+            if !errs
+                .iter()
+                .any(|m| m.message.contains(needle) && m.format == "%s")
+            {
+                failures.push(format!(
+                    "{}: no message containing {needle:?}: {errs:?}",
+                    case.name
+                ));
             }
         }
         // the instance still answers (and can be reset unless it is fatal)
@@ -390,25 +533,49 @@ fn bad_inputs_give_the_expected_status_and_a_named_message() {
             assert_eq!(fmu.reset(), OK, "{}: reset after the error", case.name);
         }
     }
-    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), CASES.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        CASES.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
 fn bad_instantiation_arguments() {
     let fmi = Fmi::load();
-    let (f, msgs) = Fmu::try_new(&fmi, "x", "{00000000-0000-0000-0000-000000000000}", CO_SIMULATION);
+    let (f, msgs) = Fmu::try_new(
+        &fmi,
+        "x",
+        "{00000000-0000-0000-0000-000000000000}",
+        CO_SIMULATION,
+    );
     assert!(f.is_none());
-    assert!(msgs.iter().any(|m| m.status == ERROR && m.message.contains("GUID")), "{msgs:?}");
+    assert!(
+        msgs.iter()
+            .any(|m| m.status == ERROR && m.message.contains("GUID")),
+        "{msgs:?}"
+    );
     let (f, msgs) = Fmu::try_new(&fmi, "x", pgep::fmi2::GUID, 0);
     assert!(f.is_none());
-    assert!(msgs.iter().any(|m| m.message.contains("fmuType = 0")), "{msgs:?}");
+    assert!(
+        msgs.iter().any(|m| m.message.contains("fmuType = 0")),
+        "{msgs:?}"
+    );
     let (f, msgs) = Fmu::try_new(&fmi, "", pgep::fmi2::GUID, CO_SIMULATION);
     assert!(f.is_none());
-    assert!(msgs.iter().any(|m| m.message.contains("instanceName")), "{msgs:?}");
+    assert!(
+        msgs.iter().any(|m| m.message.contains("instanceName")),
+        "{msgs:?}"
+    );
     unsafe {
         let g = cstr(pgep::fmi2::GUID);
         // null callback struct, null name: NULL, no crash
-        assert!((fmi.api.fmi2Instantiate)(cstr("x").as_ptr(), 1, g.as_ptr(), null(), null(), 0, 0).is_null());
+        assert!(
+            (fmi.api.fmi2Instantiate)(cstr("x").as_ptr(), 1, g.as_ptr(), null(), null(), 0, 0)
+                .is_null()
+        );
         let cb = Callbacks {
             logger: None,
             allocate_memory: None,

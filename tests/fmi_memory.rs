@@ -34,5 +34,8 @@ fn instantiate_free_cycles_do_not_grow_rss() {
     let growth = after as i64 - before as i64;
     eprintln!("RSS before {before} B, after {after} B, growth {growth} B");
     // a leak of one instance per cycle (>= 10 kB each) would show as >= 2 MB
-    assert!(growth < 512 * 1024, "RSS grew by {growth} bytes over 200 cycles");
+    assert!(
+        growth < 512 * 1024,
+        "RSS grew by {growth} bytes over 200 cycles"
+    );
 }

@@ -76,12 +76,15 @@ def variable_names(fmu_path: str | Path) -> set[str]:
 
 def simulate(fmu_path: str | Path, start_values: dict | None = None, stop_time: float = 0.6,
              output_interval: float = 1e-4, outputs: list[str] | None = None,
-             progress: bool | str = False, strict: bool = True, validate: bool = True):
+             progress: bool | str = False, strict: bool = True, validate: bool = True,
+             relative_tolerance: float | None = None):
     """Simulate the FMU (co-simulation, communication step = output interval).
 
     ``start_values`` are parameters by name (ints for Integer parameters). ``outputs`` are
     variable names; with ``strict`` every requested name must exist in the FMU, otherwise
     missing names are dropped. ``progress`` (True or a description string) shows a tqdm bar.
+    ``relative_tolerance`` goes to fmi2SetupExperiment (the FMU's integrator rtol; None = the
+    FMU's DefaultExperiment tolerance).
     Returns the fmpy result (numpy structured array with a ``time`` column).
     """
     from fmpy import simulate_fmu
@@ -115,7 +118,8 @@ def simulate(fmu_path: str | Path, start_values: dict | None = None, stop_time: 
         result = simulate_fmu(fmu_path, fmi_type="CoSimulation", start_time=0.0,
                               stop_time=stop_time, output_interval=output_interval,
                               start_values=sv, output=outputs, validate=validate,
-                              step_finished=step_finished)
+                              step_finished=step_finished,
+                              relative_tolerance=relative_tolerance)
     finally:
         if bar is not None:
             bar.close()

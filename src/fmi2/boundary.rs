@@ -133,7 +133,11 @@ unsafe fn component<'a>(c: Fmi2Component) -> Option<&'a mut Component> {
 ///
 /// # Safety
 /// `c` is null or a live component; `body` upholds the safety of what it dereferences.
-pub unsafe fn with_instance(c: Fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult) -> Status {
+pub unsafe fn with_instance(
+    c: Fmi2Component,
+    f: Func,
+    body: impl FnOnce(&mut Instance) -> FmiResult,
+) -> Status {
     // SAFETY: forwarded contract.
     let Some(comp) = (unsafe { component(c) }) else {
         return Status::Error;
@@ -162,8 +166,12 @@ pub unsafe fn in_slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [
     if p.is_null() {
         return Err(Fail::error(format!("{what} is NULL with n = {n}")));
     }
-    if (p as usize) % std::mem::align_of::<T>() != 0 || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(Fail::error(format!("{what} is misaligned or too long (n = {n})")));
+    if (p as usize) % std::mem::align_of::<T>() != 0
+        || n > isize::MAX as usize / std::mem::size_of::<T>().max(1)
+    {
+        return Err(Fail::error(format!(
+            "{what} is misaligned or too long (n = {n})"
+        )));
     }
     // SAFETY: non-null, aligned, and the caller guarantees n readable elements.
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
@@ -180,8 +188,12 @@ pub unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
     if p.is_null() {
         return Err(Fail::error(format!("{what} is NULL with n = {n}")));
     }
-    if (p as usize) % std::mem::align_of::<T>() != 0 || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(Fail::error(format!("{what} is misaligned or too long (n = {n})")));
+    if (p as usize) % std::mem::align_of::<T>() != 0
+        || n > isize::MAX as usize / std::mem::size_of::<T>().max(1)
+    {
+        return Err(Fail::error(format!(
+            "{what} is misaligned or too long (n = {n})"
+        )));
     }
     // SAFETY: non-null, aligned, and the caller guarantees n writable elements.
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
@@ -219,12 +231,16 @@ unsafe fn opt_str<'a>(s: Fmi2String) -> Option<std::borrow::Cow<'a, str>> {
 /// `s` is null or a pointer handed out by this module and not yet freed.
 unsafe fn state_box<'a>(s: Fmi2FmuState) -> Result<&'a mut StateBox, Fail> {
     if s.is_null() || (s as usize) % std::mem::align_of::<StateBox>() != 0 {
-        return Err(Fail::error("FMUstate is NULL or not an FMU state of this FMU"));
+        return Err(Fail::error(
+            "FMUstate is NULL or not an FMU state of this FMU",
+        ));
     }
     // SAFETY: per the contract it came from Box::into_raw(Box<StateBox>).
     let b = unsafe { &mut *(s as *mut StateBox) };
     if b.magic != STATE_MAGIC {
-        return Err(Fail::error("FMUstate is not an FMU state of this FMU (or was freed)"));
+        return Err(Fail::error(
+            "FMUstate is not an FMU state of this FMU (or was freed)",
+        ));
     }
     Ok(b)
 }
@@ -245,24 +261,40 @@ pub unsafe fn instantiate(
     logging_on: Fmi2Boolean,
 ) -> Fmi2Component {
     let r = catch_unwind(AssertUnwindSafe(|| {
-        if functions.is_null() || (functions as usize) % std::mem::align_of::<Fmi2CallbackFunctions>() != 0 {
+        if functions.is_null()
+            || (functions as usize) % std::mem::align_of::<Fmi2CallbackFunctions>() != 0
+        {
             return ptr::null_mut();
         }
         // SAFETY: non-null and aligned; the environment passes a valid struct. Copied by value.
         let cb = unsafe { ptr::read(functions) };
         // SAFETY: C strings per the contract.
-        let (name, guid, res) = unsafe { (opt_str(instance_name), opt_str(guid), opt_str(resource_location)) };
+        let (name, guid, res) = unsafe {
+            (
+                opt_str(instance_name),
+                opt_str(guid),
+                opt_str(resource_location),
+            )
+        };
         let sink = CLogger {
             logger: cb.logger,
             env: cb.component_environment,
             name: to_cstring(name.as_deref().unwrap_or("")),
         };
         let Some(name) = name else {
-            sink.log(Status::Error, "logStatusError", "fmi2Instantiate: instanceName is NULL");
+            sink.log(
+                Status::Error,
+                "logStatusError",
+                "fmi2Instantiate: instanceName is NULL",
+            );
             return ptr::null_mut();
         };
         let Some(guid) = guid else {
-            sink.log(Status::Error, "logStatusError", "fmi2Instantiate: fmuGUID is NULL");
+            sink.log(
+                Status::Error,
+                "logStatusError",
+                "fmi2Instantiate: fmuGUID is NULL",
+            );
             return ptr::null_mut();
         };
         match Instance::instantiate(
@@ -305,7 +337,12 @@ pub unsafe fn free_instance(c: Fmi2Component) {
 ///
 /// # Safety
 /// `categories` is null or points to `n` C strings.
-pub unsafe fn set_debug_logging(c: Fmi2Component, on: Fmi2Boolean, n: usize, categories: *const Fmi2String) -> Status {
+pub unsafe fn set_debug_logging(
+    c: Fmi2Component,
+    on: Fmi2Boolean,
+    n: usize,
+    categories: *const Fmi2String,
+) -> Status {
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::SetDebugLogging, |inst| {
@@ -397,7 +434,11 @@ pub unsafe fn string_access(
     nvr: usize,
     value: *const Fmi2String,
 ) -> Status {
-    let f = if set { Func::SetString } else { Func::GetString };
+    let f = if set {
+        Func::SetString
+    } else {
+        Func::GetString
+    };
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, f, |inst| {
@@ -425,7 +466,11 @@ pub unsafe fn setup_experiment(
     let tol = (tolerance_defined != 0).then_some(tolerance);
     let stop = (stop_defined != 0).then_some(stop);
     // SAFETY: forwarded contract.
-    unsafe { with_instance(c, Func::SetupExperiment, |i| i.setup_experiment_inner(tol, start, stop)) }
+    unsafe {
+        with_instance(c, Func::SetupExperiment, |i| {
+            i.setup_experiment_inner(tol, start, stop)
+        })
+    }
 }
 
 /// A mode-changing call without arguments (enter/exit initialization, terminate, reset).
@@ -647,7 +692,12 @@ pub unsafe fn serialized_size(c: Fmi2Component, state: Fmi2FmuState, size: *mut 
 ///
 /// # Safety
 /// `state` is null or a live FMU state; `buf` is null or has `size` writable bytes.
-pub unsafe fn serialize(c: Fmi2Component, state: Fmi2FmuState, buf: *mut c_char, size: usize) -> Status {
+pub unsafe fn serialize(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    buf: *mut c_char,
+    size: usize,
+) -> Status {
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::SerializeFMUstate, |i| {
@@ -670,7 +720,12 @@ pub unsafe fn serialize(c: Fmi2Component, state: Fmi2FmuState, buf: *mut c_char,
 ///
 /// # Safety
 /// `buf` is null or has `size` readable bytes; `state` is null or writable.
-pub unsafe fn deserialize(c: Fmi2Component, buf: *const c_char, size: usize, state: *mut Fmi2FmuState) -> Status {
+pub unsafe fn deserialize(
+    c: Fmi2Component,
+    buf: *const c_char,
+    size: usize,
+    state: *mut Fmi2FmuState,
+) -> Status {
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::DeSerializeFMUstate, |i| {
@@ -716,7 +771,10 @@ mod tests {
             std::panic::set_hook(prev);
             assert_eq!(s, Status::Fatal);
             assert_eq!(simple(c, Func::Reset), Status::Error);
-            assert_eq!(component(c).unwrap().inst.mode(), super::super::instance::Mode::Fatal);
+            assert_eq!(
+                component(c).unwrap().inst.mode(),
+                super::super::instance::Mode::Fatal
+            );
             free_instance(c);
         }
     }

@@ -4,7 +4,8 @@
 #![allow(non_snake_case)]
 
 use super::boundary::{
-    self as b, Fmi2Boolean, Fmi2CallbackFunctions, Fmi2Component, Fmi2FmuState, Fmi2String, Fmi2ValueReference,
+    self as b, Fmi2Boolean, Fmi2CallbackFunctions, Fmi2Component, Fmi2FmuState, Fmi2String,
+    Fmi2ValueReference,
 };
 use super::instance::{Func, Status};
 use std::ffi::{c_char, c_int};
@@ -84,7 +85,16 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stop_time_defined: Fmi2Boolean,
     stop_time: f64,
 ) -> Status {
-    unsafe { b::setup_experiment(c, tolerance_defined, tolerance, start_time, stop_time_defined, stop_time) }
+    unsafe {
+        b::setup_experiment(
+            c,
+            tolerance_defined,
+            tolerance,
+            start_time,
+            stop_time_defined,
+            stop_time,
+        )
+    }
 }
 
 /// fmi2EnterInitializationMode.
@@ -128,7 +138,12 @@ pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Status {
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *mut f64) -> Status {
+pub unsafe extern "C" fn fmi2GetReal(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut f64,
+) -> Status {
     unsafe { b::get_real(c, vr, nvr, value) }
 }
 
@@ -179,7 +194,12 @@ pub unsafe extern "C" fn fmi2GetString(
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, nvr: usize, value: *const f64) -> Status {
+pub unsafe extern "C" fn fmi2SetReal(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const f64,
+) -> Status {
     unsafe { b::set_real(c, vr, nvr, value) }
 }
 
@@ -257,7 +277,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuS
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Fmi2Component, state: Fmi2FmuState, size: *mut usize) -> Status {
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    size: *mut usize,
+) -> Status {
     unsafe { b::serialized_size(c, state, size) }
 }
 
@@ -373,7 +397,11 @@ pub unsafe extern "C" fn fmi2GetStatus(c: Fmi2Component, kind: c_int, value: *mu
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: Fmi2Component, kind: c_int, value: *mut f64) -> Status {
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut f64,
+) -> Status {
     unsafe { b::get_real_status(c, kind, value) }
 }
 
@@ -382,7 +410,11 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: Fmi2Component, kind: c_int, value:
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Fmi2Component, kind: c_int, value: *mut c_int) -> Status {
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut c_int,
+) -> Status {
     unsafe { b::get_integer_status(c, kind, value) }
 }
 
@@ -391,7 +423,11 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Fmi2Component, kind: c_int, val
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Fmi2Component, kind: c_int, value: *mut Fmi2Boolean) -> Status {
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Boolean,
+) -> Status {
     unsafe { b::get_boolean_status(c, kind, value) }
 }
 
@@ -400,6 +436,10 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Fmi2Component, kind: c_int, val
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(c: Fmi2Component, kind: c_int, value: *mut Fmi2String) -> Status {
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2String,
+) -> Status {
     unsafe { b::get_string_status(c, kind, value) }
 }

@@ -122,7 +122,10 @@ impl Mode {
     }
     /// Inverse of [`Mode::code`].
     pub fn from_code(c: u8) -> Option<Mode> {
-        Mode::ALL.get(c as usize).copied().filter(|m| *m != Mode::Fatal)
+        Mode::ALL
+            .get(c as usize)
+            .copied()
+            .filter(|m| *m != Mode::Fatal)
     }
 }
 
@@ -228,10 +231,16 @@ impl Func {
             | Func::SerializedFMUstateSize
             | Func::SerializeFMUstate
             | Func::DeSerializeFMUstate => live,
-            Func::GetReal | Func::GetInteger | Func::GetBoolean | Func::GetString | Func::GetDirectionalDerivative => get,
-            Func::SetReal | Func::SetInteger | Func::SetBoolean | Func::SetString | Func::SetRealInputDerivatives => {
-                I | IM | SC
-            }
+            Func::GetReal
+            | Func::GetInteger
+            | Func::GetBoolean
+            | Func::GetString
+            | Func::GetDirectionalDerivative => get,
+            Func::SetReal
+            | Func::SetInteger
+            | Func::SetBoolean
+            | Func::SetString
+            | Func::SetRealInputDerivatives => I | IM | SC,
             Func::GetRealOutputDerivatives => SC | SF | SX | T | E,
             Func::DoStep => SC,
             Func::CancelStep => SP,
@@ -319,7 +328,9 @@ pub fn resource_path(uri: &str) -> Result<PathBuf, String> {
     let mut i = 0;
     while i < b.len() {
         if b[i] == b'%' {
-            let hex = b.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok());
+            let hex = b
+                .get(i + 1..i + 3)
+                .and_then(|h| std::str::from_utf8(h).ok());
             match hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
                 Some(v) => {
                     out.push(v);
@@ -496,7 +507,10 @@ impl Instance {
     /// modes, logs a failure once ("fmi2Xxx: message") and applies its status to the mode.
     pub fn run(&mut self, f: Func, body: impl FnOnce(&mut Self) -> FmiResult) -> Status {
         if self.mode.bit() & f.allowed() == 0 {
-            let msg = format!("illegal call sequence: not allowed in state {}", self.mode.name());
+            let msg = format!(
+                "illegal call sequence: not allowed in state {}",
+                self.mode.name()
+            );
             return self.fail(f, Fail::error(msg));
         }
         match body(self) {
@@ -527,7 +541,9 @@ impl Instance {
 
     /// fmi2SetDebugLogging: `categories` empty = all categories.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
-        self.run(Func::SetDebugLogging, |s| s.set_debug_logging_inner(on, categories))
+        self.run(Func::SetDebugLogging, |s| {
+            s.set_debug_logging_inner(on, categories)
+        })
     }
 
     /// Body of [`Instance::set_debug_logging`].
@@ -555,12 +571,24 @@ impl Instance {
     }
 
     /// fmi2SetupExperiment.
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
-        self.run(Func::SetupExperiment, |s| s.setup_experiment_inner(tolerance, start, stop))
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Status {
+        self.run(Func::SetupExperiment, |s| {
+            s.setup_experiment_inner(tolerance, start, stop)
+        })
     }
 
     /// Body of [`Instance::setup_experiment`].
-    pub fn setup_experiment_inner(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
+    pub fn setup_experiment_inner(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> FmiResult {
         if let Some(t) = tolerance {
             if !(t.is_finite() && (1e-14..=1e-2).contains(&t)) {
                 return Err(Fail::error(format!(
@@ -575,7 +603,9 @@ impl Instance {
         }
         if let Some(t) = stop {
             if !(t.is_finite() && t >= start) {
-                return Err(Fail::error(format!("stopTime = {t} must be finite and >= startTime = {start}")));
+                return Err(Fail::error(format!(
+                    "stopTime = {t} must be finite and >= startTime = {start}"
+                )));
             }
         }
         self.tolerance = tolerance;
@@ -589,13 +619,17 @@ impl Instance {
 
     /// fmi2EnterInitializationMode.
     pub fn enter_initialization_mode(&mut self) -> Status {
-        self.run(Func::EnterInitializationMode, |s| s.simple_inner(Func::EnterInitializationMode))
+        self.run(Func::EnterInitializationMode, |s| {
+            s.simple_inner(Func::EnterInitializationMode)
+        })
     }
 
     /// fmi2ExitInitializationMode: builds the simulation from the parameters (and integrates
     /// from t = 0 to a start time > 0).
     pub fn exit_initialization_mode(&mut self) -> Status {
-        self.run(Func::ExitInitializationMode, |s| s.simple_inner(Func::ExitInitializationMode))
+        self.run(Func::ExitInitializationMode, |s| {
+            s.simple_inner(Func::ExitInitializationMode)
+        })
     }
 
     /// fmi2Terminate.
@@ -620,7 +654,12 @@ impl Instance {
                 self.ensure_sim()?;
                 self.mode = Mode::StepComplete;
                 self.last_successful_time = self.time();
-                self.log_event(|| format!("fmi2ExitInitializationMode: simulation ready at t = {}", self.time()));
+                self.log_event(|| {
+                    format!(
+                        "fmi2ExitInitializationMode: simulation ready at t = {}",
+                        self.time()
+                    )
+                });
             }
             Func::Terminate => {
                 self.mode = Mode::Terminated;
@@ -637,7 +676,12 @@ impl Instance {
                 self.outputs = None;
                 self.log_event(|| "fmi2Reset: instance as freshly instantiated".into());
             }
-            other => return Err(Fail::fatal(format!("internal: {} is not a simple call", other.name()))),
+            other => {
+                return Err(Fail::fatal(format!(
+                    "internal: {} is not a simple call",
+                    other.name()
+                )))
+            }
         }
         Ok(Status::Ok)
     }
@@ -651,8 +695,10 @@ impl Instance {
 
     fn ensure_sim(&mut self) -> Result<&mut Simulation, Fail> {
         if self.sim.is_none() {
-            let mut sim = Simulation::with_settings(&self.params, self.settings())
-                .map_err(|e| Fail::error(format!("cannot build the model from the parameters: {e}")))?;
+            let mut sim =
+                Simulation::with_settings(&self.params, self.settings()).map_err(|e| {
+                    Fail::error(format!("cannot build the model from the parameters: {e}"))
+                })?;
             if self.start_time > 0.0 {
                 sim.advance_to(self.start_time).map_err(|e| {
                     Fail::error(format!(
@@ -684,7 +730,8 @@ impl Instance {
     // ------------------------------------------------------------------ get / set
 
     fn var_of(vr: u32, ty: VarType) -> Result<&'static Variable, Fail> {
-        let v = vars::lookup(vr).ok_or_else(|| Fail::error(format!("unknown value reference {vr}")))?;
+        let v =
+            vars::lookup(vr).ok_or_else(|| Fail::error(format!("unknown value reference {vr}")))?;
         if v.ty != ty {
             return Err(Fail::error(format!(
                 "value reference {vr} is the {} variable {}, not a {}",
@@ -712,7 +759,9 @@ impl Instance {
 
     fn check_lengths(n_vr: usize, n_val: usize) -> Result<(), Fail> {
         if n_vr != n_val {
-            return Err(Fail::error(format!("{n_vr} value references but {n_val} values")));
+            return Err(Fail::error(format!(
+                "{n_vr} value references but {n_val} values"
+            )));
         }
         Ok(())
     }
@@ -808,10 +857,15 @@ impl Instance {
                 )));
             }
             if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
-                return Err(Fail::error(format!("{} = {shown} is out of range: allowed {}", v.name, range())));
+                return Err(Fail::error(format!(
+                    "{} = {shown} is out of range: allowed {}",
+                    v.name,
+                    range()
+                )));
             }
         }
-        let tv = to_value(conv, value).map_err(|e| Fail::error(format!("{} = {shown} is invalid: {e}", v.name)))?;
+        let tv = to_value(conv, value)
+            .map_err(|e| Fail::error(format!("{} = {shown} is invalid: {e}", v.name)))?;
         self.params
             .set(key, tv)
             .map_err(|e| Fail::error(format!("{} = {shown} is rejected ({e})", v.name)))?;
@@ -884,15 +938,23 @@ impl Instance {
     /// communication point to `t + h`, stopping exactly there.
     pub fn do_step_inner(&mut self, t: f64, h: f64) -> FmiResult {
         if !t.is_finite() {
-            return Err(Fail::error(format!("currentCommunicationPoint = {t} is not finite")));
+            return Err(Fail::error(format!(
+                "currentCommunicationPoint = {t} is not finite"
+            )));
         }
         if !(h.is_finite() && h > 0.0) {
-            return Err(Fail::error(format!("communicationStepSize = {h} must be finite and > 0")));
+            return Err(Fail::error(format!(
+                "communicationStepSize = {h} must be finite and > 0"
+            )));
         }
         let stop = self.stop_time;
         let log_solver = self.cat_enabled(CAT_SOLVER);
         let log_backlash = self.cat_enabled(CAT_BACKLASH);
-        let before_contacts = if log_backlash { Some(self.contacts()?) } else { None };
+        let before_contacts = if log_backlash {
+            Some(self.contacts()?)
+        } else {
+            None
+        };
         let sim = self.ensure_sim()?;
         let now = sim.time();
         let tol = 1e-9 * t.abs().max(1.0);
@@ -976,14 +1038,24 @@ impl Instance {
                 self.sink.log(
                     Status::Ok,
                     CAT_BACKLASH,
-                    &format!("t = {t}: sun mesh {}: {} -> {}", i + 1, name(b.0), name(a.0)),
+                    &format!(
+                        "t = {t}: sun mesh {}: {} -> {}",
+                        i + 1,
+                        name(b.0),
+                        name(a.0)
+                    ),
                 );
             }
             if b.1 != a.1 {
                 self.sink.log(
                     Status::Ok,
                     CAT_BACKLASH,
-                    &format!("t = {t}: ring mesh {}: {} -> {}", i + 1, name(b.1), name(a.1)),
+                    &format!(
+                        "t = {t}: ring mesh {}: {} -> {}",
+                        i + 1,
+                        name(b.1),
+                        name(a.1)
+                    ),
                 );
             }
         }
@@ -991,15 +1063,23 @@ impl Instance {
 
     /// Body of fmi2CancelStep (only reachable in stepInProgress, which never happens).
     pub fn cancel_step_inner(&mut self) -> FmiResult {
-        Err(Fail::error("no asynchronous step to cancel (fmi2DoStep is synchronous)"))
+        Err(Fail::error(
+            "no asynchronous step to cancel (fmi2DoStep is synchronous)",
+        ))
     }
 
     /// Body of the unsupported functions (capabilities declared false in the model description).
     pub fn unsupported_inner(&mut self, f: Func) -> FmiResult {
         let why = match f {
-            Func::GetDirectionalDerivative => "directional derivatives are not provided (providesDirectionalDerivative = false)",
-            Func::SetRealInputDerivatives => "the FMU has no inputs and cannot interpolate inputs (canInterpolateInputs = false)",
-            Func::GetRealOutputDerivatives => "output derivatives are not provided (maxOutputDerivativeOrder = 0)",
+            Func::GetDirectionalDerivative => {
+                "directional derivatives are not provided (providesDirectionalDerivative = false)"
+            }
+            Func::SetRealInputDerivatives => {
+                "the FMU has no inputs and cannot interpolate inputs (canInterpolateInputs = false)"
+            }
+            Func::GetRealOutputDerivatives => {
+                "output derivatives are not provided (maxOutputDerivativeOrder = 0)"
+            }
             _ => "not supported",
         };
         Err(Fail::error(why))
@@ -1023,13 +1103,17 @@ impl Instance {
         if kind == status_kind::LAST_SUCCESSFUL_TIME {
             Ok(self.last_successful_time)
         } else {
-            Err(Fail::discard(format!("status kind {kind} is not available as a Real")))
+            Err(Fail::discard(format!(
+                "status kind {kind} is not available as a Real"
+            )))
         }
     }
 
     /// Body of fmi2GetIntegerStatus.
     pub fn get_integer_status_inner(&mut self, kind: i32) -> Result<i32, Fail> {
-        Err(Fail::discard(format!("status kind {kind} is not available as an Integer")))
+        Err(Fail::discard(format!(
+            "status kind {kind} is not available as an Integer"
+        )))
     }
 
     /// Body of fmi2GetBooleanStatus: fmi2Terminated is false (the FMU never asks to stop).
@@ -1037,7 +1121,9 @@ impl Instance {
         if kind == status_kind::TERMINATED {
             Ok(false)
         } else {
-            Err(Fail::discard(format!("status kind {kind} is not available as a Boolean")))
+            Err(Fail::discard(format!(
+                "status kind {kind} is not available as a Boolean"
+            )))
         }
     }
 
@@ -1077,8 +1163,11 @@ impl Instance {
         let Some(st) = &s.sim else {
             return Ok(None);
         };
-        let mut sim = Simulation::with_settings(&s.params, Self::settings_for(s))
-            .map_err(|e| Fail::error(format!("the FMU state's parameters do not build a model: {e}")))?;
+        let mut sim = Simulation::with_settings(&s.params, Self::settings_for(s)).map_err(|e| {
+            Fail::error(format!(
+                "the FMU state's parameters do not build a model: {e}"
+            ))
+        })?;
         sim.restore_state(st)
             .map_err(|e| Fail::error(format!("the FMU state does not fit its model: {e}")))?;
         Ok(Some(sim))
@@ -1089,9 +1178,12 @@ impl Instance {
     pub fn set_fmu_state_inner(&mut self, s: &Snapshot) -> FmiResult {
         let settings = Self::settings_for(s);
         match (&s.sim, self.sim.as_mut()) {
-            (Some(st), Some(cur)) if cur.model().params == s.params && *cur.settings() == settings => {
-                cur.restore_state(st)
-                    .map_err(|e| Fail::error(format!("the FMU state does not fit its model: {e}")))?;
+            (Some(st), Some(cur))
+                if cur.model().params == s.params && *cur.settings() == settings =>
+            {
+                cur.restore_state(st).map_err(|e| {
+                    Fail::error(format!("the FMU state does not fit its model: {e}"))
+                })?;
             }
             _ => self.sim = Self::simulation_for(s)?,
         }
@@ -1102,7 +1194,13 @@ impl Instance {
         self.stop_time = s.stop_time;
         self.last_successful_time = s.last_successful_time;
         self.outputs = None;
-        self.log_event(|| format!("fmi2SetFMUstate: back at t = {} (state {})", self.time(), self.mode.name()));
+        self.log_event(|| {
+            format!(
+                "fmi2SetFMUstate: back at t = {} (state {})",
+                self.time(),
+                self.mode.name()
+            )
+        });
         Ok(Status::Ok)
     }
 
@@ -1155,7 +1253,10 @@ impl Instance {
 
     /// Marks the instance unusable after an internal fault (a caught panic).
     pub fn fatal(&mut self, f: Func, msg: &str) {
-        self.fail(f, Fail::fatal(format!("internal error, the instance is unusable: {msg}")));
+        self.fail(
+            f,
+            Fail::fatal(format!("internal error, the instance is unusable: {msg}")),
+        );
     }
 }
 
@@ -1178,16 +1279,30 @@ mod tests {
 
     fn new() -> (Instance, Rc<RefCell<Vec<(Status, String, String)>>>) {
         let log = Rc::new(RefCell::new(Vec::new()));
-        let i = Instance::instantiate("t", 1, GUID, Some("file:///tmp/x%20y"), false, true, Box::new(Rec(log.clone())))
-            .unwrap();
+        let i = Instance::instantiate(
+            "t",
+            1,
+            GUID,
+            Some("file:///tmp/x%20y"),
+            false,
+            true,
+            Box::new(Rec(log.clone())),
+        )
+        .unwrap();
         (i, log)
     }
 
     #[test]
     fn resource_uris() {
-        assert_eq!(resource_path("file:///a/b%20c").unwrap(), PathBuf::from("/a/b c"));
+        assert_eq!(
+            resource_path("file:///a/b%20c").unwrap(),
+            PathBuf::from("/a/b c")
+        );
         assert_eq!(resource_path("file:/a/b").unwrap(), PathBuf::from("/a/b"));
-        assert_eq!(resource_path("FILE://localhost/a").unwrap(), PathBuf::from("/a"));
+        assert_eq!(
+            resource_path("FILE://localhost/a").unwrap(),
+            PathBuf::from("/a")
+        );
         assert!(resource_path("http://x/a").is_err());
         assert!(resource_path("file://host/a").is_err());
         assert!(resource_path("file:///a%zz").is_err());
@@ -1206,7 +1321,10 @@ mod tests {
         assert_eq!(i.reset(), Status::Ok);
         assert_eq!(i.mode(), Mode::Instantiated);
         assert_eq!(i.set_integer(&[vars::vr::N], &[9]), Status::Error);
-        assert!(log.borrow().iter().any(|(_, _, m)| m.contains("N = 9") && m.contains("[1, 8]")));
+        assert!(log
+            .borrow()
+            .iter()
+            .any(|(_, _, m)| m.contains("N = 9") && m.contains("[1, 8]")));
     }
 
     #[test]

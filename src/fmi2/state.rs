@@ -67,7 +67,11 @@ const CRC_TABLE: [u32; 256] = {
         let mut c = i as u32;
         let mut k = 0;
         while k < 8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
             k += 1;
         }
         t[i] = c;
@@ -87,7 +91,8 @@ pub fn crc32(bytes: &[u8]) -> u32 {
 
 /// Serializes a snapshot for the model description with GUID `guid`.
 pub fn encode(s: &Snapshot, guid: &str) -> Result<Vec<u8>, String> {
-    let params_toml = toml::to_string(&s.params).map_err(|e| format!("cannot serialize the parameters: {e}"))?;
+    let params_toml =
+        toml::to_string(&s.params).map_err(|e| format!("cannot serialize the parameters: {e}"))?;
     let payload = Payload {
         mode: s.mode.code(),
         params_toml,
@@ -97,7 +102,8 @@ pub fn encode(s: &Snapshot, guid: &str) -> Result<Vec<u8>, String> {
         last_successful_time: s.last_successful_time,
         sim: s.sim.clone(),
     };
-    let body = postcard::to_stdvec(&payload).map_err(|e| format!("cannot serialize the state: {e}"))?;
+    let body =
+        postcard::to_stdvec(&payload).map_err(|e| format!("cannot serialize the state: {e}"))?;
     let g = guid.as_bytes();
     let glen = u16::try_from(g.len()).map_err(|_| "GUID too long".to_string())?;
     let mut out = Vec::with_capacity(26 + g.len() + body.len());
@@ -133,11 +139,19 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
     if magic != MAGIC {
         return Err("not a serialized PGEP FMU state (bad magic bytes)".into());
     }
-    let version = u32::from_le_bytes(take(b, &mut at, 4, "format version")?.try_into().map_err(|_| "format version")?);
+    let version = u32::from_le_bytes(
+        take(b, &mut at, 4, "format version")?
+            .try_into()
+            .map_err(|_| "format version")?,
+    );
     if version != FORMAT_VERSION {
         return Err(format!("serialized state has format version {version}, this FMU reads version {FORMAT_VERSION}"));
     }
-    let glen = u16::from_le_bytes(take(b, &mut at, 2, "GUID length")?.try_into().map_err(|_| "GUID length")?);
+    let glen = u16::from_le_bytes(
+        take(b, &mut at, 2, "GUID length")?
+            .try_into()
+            .map_err(|_| "GUID length")?,
+    );
     let g = take(b, &mut at, glen as usize, "GUID")?;
     if g != guid.as_bytes() {
         return Err(format!(
@@ -145,11 +159,19 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
             String::from_utf8_lossy(g)
         ));
     }
-    let plen = u64::from_le_bytes(take(b, &mut at, 8, "payload length")?.try_into().map_err(|_| "payload length")?);
+    let plen = u64::from_le_bytes(
+        take(b, &mut at, 8, "payload length")?
+            .try_into()
+            .map_err(|_| "payload length")?,
+    );
     let plen = usize::try_from(plen).map_err(|_| format!("payload length {plen} too large"))?;
     let body = take(b, &mut at, plen, "payload")?;
     let crc_at = at;
-    let crc = u32::from_le_bytes(take(b, &mut at, 4, "checksum")?.try_into().map_err(|_| "checksum")?);
+    let crc = u32::from_le_bytes(
+        take(b, &mut at, 4, "checksum")?
+            .try_into()
+            .map_err(|_| "checksum")?,
+    );
     if at != b.len() {
         return Err(format!(
             "serialized state has {} bytes, its header describes {at}: {} trailing bytes",
@@ -159,16 +181,22 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
     }
     let want = crc32(&b[..crc_at]);
     if crc != want {
-        return Err(format!("serialized state is corrupt: checksum {crc:08x}, content gives {want:08x}"));
+        return Err(format!(
+            "serialized state is corrupt: checksum {crc:08x}, content gives {want:08x}"
+        ));
     }
-    let (p, rest): (Payload, &[u8]) =
-        postcard::take_from_bytes(body).map_err(|e| format!("cannot decode the serialized state: {e}"))?;
+    let (p, rest): (Payload, &[u8]) = postcard::take_from_bytes(body)
+        .map_err(|e| format!("cannot decode the serialized state: {e}"))?;
     if !rest.is_empty() {
-        return Err(format!("serialized state payload has {} unused bytes", rest.len()));
+        return Err(format!(
+            "serialized state payload has {} unused bytes",
+            rest.len()
+        ));
     }
-    let mode = Mode::from_code(p.mode).ok_or_else(|| format!("serialized state has an invalid mode {}", p.mode))?;
-    let params: Params =
-        toml::from_str(&p.params_toml).map_err(|e| format!("serialized parameters do not decode: {e}"))?;
+    let mode = Mode::from_code(p.mode)
+        .ok_or_else(|| format!("serialized state has an invalid mode {}", p.mode))?;
+    let params: Params = toml::from_str(&p.params_toml)
+        .map_err(|e| format!("serialized parameters do not decode: {e}"))?;
     params
         .validate()
         .map_err(|e| format!("serialized parameters are invalid: {e}"))?;
@@ -190,7 +218,12 @@ mod tests {
     fn snap() -> Snapshot {
         let mut params = Params::default();
         params.set("ts_c1", toml::Value::Float(0.1 + 0.2)).unwrap();
-        params.set("backlash_sun_half_loa_m", toml::Value::Float(1.0 / 3.0 * 1e-4)).unwrap();
+        params
+            .set(
+                "backlash_sun_half_loa_m",
+                toml::Value::Float(1.0 / 3.0 * 1e-4),
+            )
+            .unwrap();
         let sim = crate::sim::Simulation::new(&params).unwrap();
         Snapshot {
             mode: Mode::StepComplete,
@@ -225,7 +258,10 @@ mod tests {
             assert!(decode(&c, "{g}").is_err(), "flip at {i} accepted");
         }
         for n in 0..b.len() {
-            assert!(decode(&b[..n], "{g}").is_err(), "truncation to {n} accepted");
+            assert!(
+                decode(&b[..n], "{g}").is_err(),
+                "truncation to {n} accepted"
+            );
         }
         let mut long = b.clone();
         long.push(0);

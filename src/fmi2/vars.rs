@@ -169,7 +169,8 @@ pub fn to_param_value(conv: Conv, value: Value) -> Result<toml::Value, String> {
 include!(concat!(env!("OUT_DIR"), "/vars_table.rs"));
 
 /// The generated modelDescription.xml of this build (the FMU's `modelDescription.xml`).
-pub const MODEL_DESCRIPTION_XML: &str = include_str!(concat!(env!("OUT_DIR"), "/modelDescription.xml"));
+pub const MODEL_DESCRIPTION_XML: &str =
+    include_str!(concat!(env!("OUT_DIR"), "/modelDescription.xml"));
 /// The generated documentation page (the FMU's `documentation/index.html`).
 pub const DOCUMENTATION_HTML: &str = include_str!(concat!(env!("OUT_DIR"), "/index.html"));
 
@@ -201,7 +202,11 @@ mod tests {
                 let start = v.start.expect("parameters have a start");
                 match (got, start) {
                     (Value::Real(a), Value::Real(b)) => {
-                        assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-300), "{}: default {a}, start {b}", v.name)
+                        assert!(
+                            (a - b).abs() <= 1e-9 * b.abs().max(1e-300),
+                            "{}: default {a}, start {b}",
+                            v.name
+                        )
                     }
                     (a, b) => assert_eq!(a, b, "{}", v.name),
                 }
@@ -219,7 +224,9 @@ mod tests {
                 p.set(key, to_param_value(conv, start).unwrap())
                     .unwrap_or_else(|e| panic!("{}: {e}", v.name));
                 match (get(&p), start) {
-                    (Value::Real(a), Value::Real(b)) => assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-300)),
+                    (Value::Real(a), Value::Real(b)) => {
+                        assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-300))
+                    }
                     (a, b) => assert_eq!(a, b, "{}", v.name),
                 }
             }

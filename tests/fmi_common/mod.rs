@@ -21,7 +21,8 @@ pub const CO_SIMULATION: c_int = 1;
 
 pub type Comp = *mut c_void;
 pub type Vr = u32;
-type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+type LoggerFn =
+    unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
 
 #[repr(C)]
 pub struct Callbacks {
@@ -72,9 +73,16 @@ unsafe extern "C" fn record(
     arg: *const c_char,
 ) {
     let env = unsafe { &*(env as *const Env) };
-    assert_eq!(env.tag, ENV_TAG, "componentEnvironment not passed back unchanged");
+    assert_eq!(
+        env.tag, ENV_TAG,
+        "componentEnvironment not passed back unchanged"
+    );
     let format = unsafe { s(format) };
-    let message = if format == "%s" { unsafe { s(arg) } } else { format.clone() };
+    let message = if format == "%s" {
+        unsafe { s(arg) }
+    } else {
+        format.clone()
+    };
     env.msgs.lock().unwrap().push(Msg {
         status,
         instance: unsafe { s(name) },
@@ -85,7 +93,14 @@ unsafe extern "C" fn record(
 }
 
 pub fn logger() -> LoggerFn {
-    type Fixed = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, *const c_char);
+    type Fixed = unsafe extern "C" fn(
+        *mut c_void,
+        *const c_char,
+        c_int,
+        *const c_char,
+        *const c_char,
+        *const c_char,
+    );
     // SAFETY: see `record`; the FMU passes exactly these six arguments.
     unsafe { std::mem::transmute::<Fixed, LoggerFn>(record as Fixed) }
 }
@@ -174,9 +189,14 @@ impl Fmi {
     pub fn load() -> Fmi {
         let path = lib_path();
         // SAFETY: loading our own cdylib; its initialisers are Rust's (none of ours).
-        let lib = unsafe { Library::new(&path) }.unwrap_or_else(|e| panic!("load {}: {e}", path.display()));
+        let lib = unsafe { Library::new(&path) }
+            .unwrap_or_else(|e| panic!("load {}: {e}", path.display()));
         let api = unsafe { Api::load(&lib) }.unwrap_or_else(|e| panic!("resolve: {e}"));
-        Fmi { api, path, _lib: lib }
+        Fmi {
+            api,
+            path,
+            _lib: lib,
+        }
     }
 }
 
@@ -195,7 +215,9 @@ impl<'a> Fmu<'a> {
     /// Instantiates with the right GUID, logging on. The name and the callback struct are
     /// temporaries (the FMU must copy them).
     pub fn new(fmi: &'a Fmi, name: &str) -> Fmu<'a> {
-        Self::try_new(fmi, name, pgep::fmi2::GUID, CO_SIMULATION).0.expect("fmi2Instantiate returned NULL")
+        Self::try_new(fmi, name, pgep::fmi2::GUID, CO_SIMULATION)
+            .0
+            .expect("fmi2Instantiate returned NULL")
     }
 
     pub fn try_new(fmi: &'a Fmi, name: &str, guid: &str, ty: c_int) -> (Option<Fmu<'a>>, Vec<Msg>) {
@@ -214,7 +236,9 @@ impl<'a> Fmu<'a> {
             let name = cstr(name);
             let guid = cstr(guid);
             let res = cstr("file:///tmp/pgep%20resources");
-            unsafe { (fmi.api.fmi2Instantiate)(name.as_ptr(), ty, guid.as_ptr(), res.as_ptr(), &cb, 0, 1) }
+            unsafe {
+                (fmi.api.fmi2Instantiate)(name.as_ptr(), ty, guid.as_ptr(), res.as_ptr(), &cb, 0, 1)
+            }
         };
         let msgs = env.msgs.lock().unwrap().clone();
         if c.is_null() {
@@ -231,14 +255,35 @@ impl<'a> Fmu<'a> {
         self.env.msgs.lock().unwrap().clear();
     }
     pub fn errors(&self) -> Vec<Msg> {
-        self.msgs().into_iter().filter(|m| m.status >= DISCARD).collect()
+        self.msgs()
+            .into_iter()
+            .filter(|m| m.status >= DISCARD)
+            .collect()
     }
 
     pub fn setup(&self, stop: Option<f64>) -> c_int {
-        unsafe { (self.fmi.api.fmi2SetupExperiment)(self.c, 0, 0.0, 0.0, stop.is_some() as c_int, stop.unwrap_or(0.0)) }
+        unsafe {
+            (self.fmi.api.fmi2SetupExperiment)(
+                self.c,
+                0,
+                0.0,
+                0.0,
+                stop.is_some() as c_int,
+                stop.unwrap_or(0.0),
+            )
+        }
     }
     pub fn setup_tol(&self, tol: f64, start: f64, stop: Option<f64>) -> c_int {
-        unsafe { (self.fmi.api.fmi2SetupExperiment)(self.c, 1, tol, start, stop.is_some() as c_int, stop.unwrap_or(0.0)) }
+        unsafe {
+            (self.fmi.api.fmi2SetupExperiment)(
+                self.c,
+                1,
+                tol,
+                start,
+                stop.is_some() as c_int,
+                stop.unwrap_or(0.0),
+            )
+        }
     }
     pub fn enter(&self) -> c_int {
         unsafe { (self.fmi.api.fmi2EnterInitializationMode)(self.c) }
@@ -264,7 +309,8 @@ impl<'a> Fmu<'a> {
     }
     pub fn get_reals(&self, vrs: &[Vr]) -> (c_int, Vec<f64>) {
         let mut v = vec![f64::NAN; vrs.len()];
-        let s = unsafe { (self.fmi.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) };
+        let s =
+            unsafe { (self.fmi.api.fmi2GetReal)(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) };
         (s, v)
     }
     pub fn reals(&self, vrs: &[Vr]) -> Vec<f64> {
@@ -274,7 +320,9 @@ impl<'a> Fmu<'a> {
     }
     pub fn ints(&self, vrs: &[Vr]) -> Vec<c_int> {
         let mut v = vec![0; vrs.len()];
-        let s = unsafe { (self.fmi.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) };
+        let s = unsafe {
+            (self.fmi.api.fmi2GetInteger)(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr())
+        };
         assert_eq!(s, OK, "fmi2GetInteger: {:?}", self.errors());
         v
     }
@@ -287,36 +335,60 @@ impl<'a> Fmu<'a> {
         let mut rows = Vec::with_capacity(n);
         for k in 0..n {
             let s = self.step(t0 + k as f64 * h, h);
-            assert_eq!(s, OK, "fmi2DoStep at {}: {:?}", t0 + k as f64 * h, self.errors());
+            assert_eq!(
+                s,
+                OK,
+                "fmi2DoStep at {}: {:?}",
+                t0 + k as f64 * h,
+                self.errors()
+            );
             rows.push(self.reals(vrs));
         }
         rows
     }
     pub fn get_state(&self) -> *mut c_void {
         let mut st: *mut c_void = std::ptr::null_mut();
-        assert_eq!(unsafe { (self.fmi.api.fmi2GetFMUstate)(self.c, &mut st) }, OK);
+        assert_eq!(
+            unsafe { (self.fmi.api.fmi2GetFMUstate)(self.c, &mut st) },
+            OK
+        );
         st
     }
     pub fn set_state(&self, st: *mut c_void) -> c_int {
         unsafe { (self.fmi.api.fmi2SetFMUstate)(self.c, st) }
     }
     pub fn free_state(&self, mut st: *mut c_void) {
-        assert_eq!(unsafe { (self.fmi.api.fmi2FreeFMUstate)(self.c, &mut st) }, OK);
+        assert_eq!(
+            unsafe { (self.fmi.api.fmi2FreeFMUstate)(self.c, &mut st) },
+            OK
+        );
         assert!(st.is_null());
     }
     pub fn serialize(&self, st: *mut c_void) -> Vec<u8> {
         let mut n = 0usize;
-        assert_eq!(unsafe { (self.fmi.api.fmi2SerializedFMUstateSize)(self.c, st, &mut n) }, OK);
+        assert_eq!(
+            unsafe { (self.fmi.api.fmi2SerializedFMUstateSize)(self.c, st, &mut n) },
+            OK
+        );
         let mut buf = vec![0u8; n];
         assert_eq!(
-            unsafe { (self.fmi.api.fmi2SerializeFMUstate)(self.c, st, buf.as_mut_ptr() as *mut c_char, n) },
+            unsafe {
+                (self.fmi.api.fmi2SerializeFMUstate)(self.c, st, buf.as_mut_ptr() as *mut c_char, n)
+            },
             OK
         );
         buf
     }
     pub fn deserialize(&self, b: &[u8]) -> (c_int, *mut c_void) {
         let mut st: *mut c_void = std::ptr::null_mut();
-        let s = unsafe { (self.fmi.api.fmi2DeSerializeFMUstate)(self.c, b.as_ptr() as *const c_char, b.len(), &mut st) };
+        let s = unsafe {
+            (self.fmi.api.fmi2DeSerializeFMUstate)(
+                self.c,
+                b.as_ptr() as *const c_char,
+                b.len(),
+                &mut st,
+            )
+        };
         (s, st)
     }
     pub fn terminate(&self) -> c_int {
@@ -346,6 +418,11 @@ impl Drop for Fmu<'_> {
 /// Resident set size of this process in bytes (/proc/self/statm).
 pub fn rss_bytes() -> usize {
     let s = std::fs::read_to_string("/proc/self/statm").expect("statm");
-    let pages: usize = s.split_whitespace().nth(1).expect("rss field").parse().expect("pages");
+    let pages: usize = s
+        .split_whitespace()
+        .nth(1)
+        .expect("rss field")
+        .parse()
+        .expect("pages");
     pages * 4096
 }

@@ -85,12 +85,13 @@ def sim(fmu_path):
     cached run with a later stop time or more outputs is not reused (kept simple)."""
     cache: dict = {}
 
-    def run(start_values=None, stop_time=0.6, output_interval=1e-4, outputs=None):
+    def run(start_values=None, stop_time=0.6, output_interval=1e-4, outputs=None, rtol=None):
         outputs = tuple(outputs or pfmu.standard_outputs(int((start_values or {}).get("N", 4))))
-        key = (tuple(sorted((start_values or {}).items())), stop_time, output_interval, outputs)
+        key = (tuple(sorted((start_values or {}).items())), stop_time, output_interval, outputs,
+               rtol)
         if key not in cache:
             cache[key] = pfmu.simulate(fmu_path, dict(start_values or {}), stop_time,
-                                       output_interval, list(outputs))
+                                       output_interval, list(outputs), relative_tolerance=rtol)
         return cache[key]
 
     return run

@@ -8,8 +8,12 @@ Acceptance as recommended by tests/data/README.md (= shared/reference/README.md)
   (0.2060 s conventional, 0.2688 s TS-RBM): after it the rattle is not reproducible pointwise;
 * metrics recomputed from the 1e-4 s outputs (same definitions as `metrics_from_csv`):
   within 2 % of metrics_from_csv for Conventional; for TS-RBM within 2 % on the converged
-  metrics (10 Hz jerk, speed fluctuation, a_rp RMS in the paper window) and within 15 % on
-  raw jerk and the long-window a_rp RMS (planet mean and per planet).
+  metrics (10 Hz jerk, speed fluctuation, a_rp RMS in the paper window) and 15 % on the
+  per-planet long-window RMS. The TS-RBM raw-jerk peak and planet-mean long-window a_rp are
+  post-impact rattle quantities of ~10 us impulses: point samples every 1e-4 s alias them
+  (spec §16.1, reference README "decimation"), so two implementations' 1e-4 s samples cannot
+  be compared; they are compared on the authoritative 1e-5 s grid instead
+  (`test_fine_grid_metrics_match_reference`, `metrics_dt1e5`, 2 % / 15 % as recommended).
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from pgep_demo import metrics as M
 
 STOP = 0.6
 DT = 1e-4
+# the reference data were made at rtol 1e-9 (reference README "Solver"); run the FMU alike
+RTOL = 1e-9
 SCENARIOS = {
     "conventional": {"shaper": 0},
     "tsrbm_dt090": {"shaper": 1, "tsrbm_dt": 0.09},
@@ -31,14 +37,23 @@ BEFORE_IMPACT = (["a_rp", "jerk", "w_ring", "a_rp_planet_rms"]
 TOL = {
     "conventional": {k: 0.02 for k in M.CORE_KEYS},
     "tsrbm_dt090": {"jerk_peak_filt": 0.02, "speed_fluct_kmh": 0.02, "arp_rms_paper": 0.02,
-                    "jerk_peak_raw": 0.15, "arp_rms_long": 0.15, "arp_planet_rms_long": 0.15},
+                    "arp_planet_rms_long": 0.15},
 }
+# authoritative 1e-5 s grid (metrics_dt1e5): the reference README's acceptance
+TOL_FINE = {
+    "conventional": {k: 0.02 for k in M.CORE_KEYS},
+    "tsrbm_dt090": {"jerk_peak_filt": 0.02, "speed_fluct_kmh": 0.02, "arp_rms_paper": 0.02,
+                    "jerk_peak_raw": 0.15, "arp_rms_long": 0.15, "arp_planet_rms_long": 0.05},
+}
+# arp_planet_rms_long is a long-window a_rp metric of the post-impact rattle: perturbing only
+# the step pattern (max_step 0.08..0.1/f_m, or the FMU's 1e-5 s communication stops) moves it
+# over 96.7..99.4 m/s² (±1.4 %) around the reference's 96.87, so 5 % (not 2 %) is its bound.
 
 
 @pytest.fixture(scope="module", params=list(SCENARIOS))
 def run(request, sim, reference):
     profile = request.param
-    res = sim(SCENARIOS[profile], STOP, DT, pfmu.standard_outputs(4))
+    res = sim(SCENARIOS[profile], STOP, DT, pfmu.standard_outputs(4), rtol=RTOL)
     return profile, res, reference[profile]
 
 
@@ -90,6 +105,23 @@ def test_metrics_match_reference(run, reference):
         if not abs(rel) <= tol:
             bad.append(k)
     print(f"\n{profile} (1e-4 s outputs vs metrics_from_csv):\n  " + "\n  ".join(rows))
+    assert not bad, f"{profile}: {bad} outside tolerance\n  " + "\n  ".join(rows)
+
+
+@pytest.mark.parametrize("profile", list(SCENARIOS))
+def test_fine_grid_metrics_match_reference(sim, reference, profile):
+    res = sim(SCENARIOS[profile], STOP, 1e-5, ["a", "jerk", "a_rp", "a_rp_planet_rms", "v", "v_ref"],
+              rtol=RTOL)
+    ours = M.compute_metrics(res, reference["windows"])
+    expected = reference["metrics"]["profiles"][profile]["metrics_dt1e5"]
+    rows, bad = [], []
+    for k, tol in TOL_FINE[profile].items():
+        rel = ours[k] / expected[k] - 1
+        rows.append(f"{k:22s} ours {ours[k]:12.6g}  reference {expected[k]:12.6g}  "
+                    f"{100 * rel:+7.2f} % (tol {100 * tol:.0f} %)")
+        if not abs(rel) <= tol:
+            bad.append(k)
+    print(f"\n{profile} (1e-5 s outputs vs metrics_dt1e5):\n  " + "\n  ".join(rows))
     assert not bad, f"{profile}: {bad} outside tolerance\n  " + "\n  ".join(rows)
 
 
