@@ -8,6 +8,7 @@
 //! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
 #![deny(unsafe_op_in_unsafe_fn)]
 
+pub mod compare;
 pub mod gear;
 pub mod metrics;
 pub mod model;

@@ -3,6 +3,13 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use pgep::metrics;
 use pgep::modes;
+use pgep::optimize::{
+    self,
+    ga::GaSettings,
+    nsga2::Nsga2Settings,
+    report::{self, OptimizeOptions},
+    shaper_problem::{default_space, Var},
+};
 use pgep::params::{Distribution, ParamFile, Params, ShaperKind};
 use pgep::sim::{Outputs, Simulation, SolverSettings};
 use std::io::Write;
@@ -105,6 +112,59 @@ enum Cmd {
         #[arg(long)]
         metrics_json: Option<PathBuf>,
     },
+    /// Genetic-algorithm search of a shaper's parameters (spec §8, §15.7), or NSGA-II with --pareto.
+    Optimize {
+        #[command(flatten)]
+        p: ParamArgs,
+        /// Shaper whose parameter box is searched.
+        #[arg(long, value_enum, default_value = "tsrbm")]
+        shaper: ShaperArg,
+        /// Decision variable KEY=LO:HI (repeatable; replaces the shaper's default box).
+        #[arg(long = "var", value_name = "KEY=LO:HI")]
+        vars: Vec<String>,
+        /// Population size.
+        #[arg(long, default_value_t = 50)]
+        pop: usize,
+        /// Generations.
+        #[arg(long, default_value_t = 60)]
+        gens: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worker threads (default: available parallelism).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Screening tolerance of the candidate runs.
+        #[arg(long, default_value_t = 1e-7)]
+        rtol_screen: f64,
+        /// Tolerance of the final re-run of the optimum (from t = 0).
+        #[arg(long, default_value_t = 1e-9)]
+        rtol_final: f64,
+        /// Hydraulic fill of the shaped torque (sets hydraulic_fill = true).
+        #[arg(long)]
+        hydraulic_fill: bool,
+        /// Constraint: E_regen >= FRAC x the conventional run's.
+        #[arg(long)]
+        min_energy_frac: Option<f64>,
+        /// Initial point(s) "v1,v2,..." placed in the first population.
+        #[arg(long = "init", value_name = "V1,V2,..")]
+        init: Vec<String>,
+        /// Multi-objective NSGA-II over jerk, a_rp, regenerated energy lost and t_track.
+        #[arg(long)]
+        pareto: bool,
+        /// Output JSON file.
+        #[arg(long, default_value = "optimum.json")]
+        out: PathBuf,
+        /// With --pareto: also write the front as CSV here.
+        #[arg(long)]
+        front_csv: Option<PathBuf>,
+    },
+    /// The paper's comparison (Table 3 layout, Table 2 sensitivity, distributions, backlash sweep,
+    /// robustness) on the paper set and the compliant set; writes Markdown and CSV to --out-dir.
+    Compare {
+        #[command(flatten)]
+        opts: pgep::compare::CompareArgs,
+    },
     /// Linearised natural frequencies with multiplicities (§10), and damped modes (§15.5).
     Modes {
         #[command(flatten)]
@@ -188,6 +248,158 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
+        Cmd::Optimize {
+            p,
+            shaper,
+            vars,
+            pop,
+            gens,
+            seed,
+            jobs,
+            rtol_screen,
+            rtol_final,
+            hydraulic_fill,
+            min_energy_frac,
+            init,
+            pareto,
+            out,
+            front_csv,
+        } => {
+            let mut params = p.load()?;
+            params.shaper = shaper.kind();
+            if hydraulic_fill {
+                params.hydraulic_fill = true;
+            }
+            params.validate().map_err(|e| e.to_string())?;
+            let space = if vars.is_empty() {
+                default_space(params.shaper)
+            } else {
+                vars.iter().map(|v| parse_var(v)).collect::<Result<Vec<_>, _>>()?
+            };
+            if space.is_empty() {
+                return Err(format!("shaper {} has no parameters to optimise", params.shaper.name()));
+            }
+            let jobs = jobs.unwrap_or_else(optimize::default_jobs);
+            let initial = init
+                .iter()
+                .map(|s| s.split(',').map(|x| x.trim().parse::<f64>().map_err(|e| format!("--init {s}: {e}"))).collect())
+                .collect::<Result<Vec<Vec<f64>>, String>>()?;
+            if pareto {
+                let s = Nsga2Settings {
+                    population: pop,
+                    generations: gens,
+                    seed,
+                    jobs,
+                    ..Default::default()
+                };
+                let mut bar = Progress::new(gens + 1, "NSGA-II");
+                let rep = report::pareto_shaper(&params, space, &s, rtol_screen, |g, n| bar.set(g + 1, &format!("{n} evaluations")))
+                    .map_err(|e| e.to_string())?;
+                bar.finish();
+                let js = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+                std::fs::write(&out, js).map_err(|e| format!("{}: {e}", out.display()))?;
+                println!(
+                    "NSGA-II: {} evaluations in {:.1} s ({:.2} evaluations/s); front of {} points -> {}",
+                    rep.evaluations,
+                    rep.wall_s,
+                    rep.evaluations as f64 / rep.wall_s,
+                    rep.front.len(),
+                    out.display()
+                );
+                let mut lines = vec![format!(
+                    "{},jerk_ratio,arp_ratio,e_lost_kJ,t_track_s,objective,jerk_raw,jerk_lp10,arp_rms_long,e_regen_kJ,t_lash_s",
+                    rep.space.iter().map(|v| v.key.clone()).collect::<Vec<_>>().join(",")
+                )];
+                println!("{}", lines[0]);
+                for f in &rep.front {
+                    let vals: Vec<String> = rep.space.iter().map(|v| format!("{:.6}", f.variables[&v.key])).collect();
+                    let l = format!(
+                        "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.5}",
+                        vals.join(","),
+                        f.jerk_ratio,
+                        f.arp_ratio,
+                        f.e_lost_kj,
+                        f.t_track_s,
+                        f.objective,
+                        f.metrics.jerk_peak_raw,
+                        f.metrics.jerk_peak_filt,
+                        f.metrics.arp_rms_long,
+                        f.metrics.e_regen_kj,
+                        f.metrics.t_lash
+                    );
+                    println!("{l}");
+                    lines.push(l);
+                }
+                if let Some(path) = front_csv {
+                    std::fs::write(&path, lines.join("\n") + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+                }
+                return Ok(());
+            }
+            let o = OptimizeOptions {
+                ga: GaSettings {
+                    population: pop,
+                    generations: gens,
+                    seed,
+                    jobs,
+                    ..Default::default()
+                },
+                rtol_screen,
+                rtol_final,
+                min_energy_frac,
+                initial,
+            };
+            let mut bar = Progress::new(gens + 1, "GA");
+            let rep = report::optimize_shaper(&params, space, &o, |r| {
+                bar.set(r.generation + 1, &format!("best J {:.4} ({} evaluations)", r.best_f, r.evaluations))
+            })
+            .map_err(|e| e.to_string())?;
+            bar.finish();
+            let js = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+            std::fs::write(&out, js).map_err(|e| format!("{}: {e}", out.display()))?;
+            println!(
+                "GA ({} x {}): {} evaluations in {:.1} s wall ({:.2} evaluations/s, {jobs} threads) -> {}",
+                pop,
+                gens,
+                rep.evaluations,
+                rep.wall_s,
+                rep.evals_per_s,
+                out.display()
+            );
+            println!("optimum ({}):", rep.shaper);
+            for (k, v) in &rep.variables {
+                println!("  {k:<32} {v:.6}");
+            }
+            if let Some(c) = &rep.cubic {
+                println!(
+                    "  cubic: c1 = {:.6e} N·m/s³, c2 = {:.6e} N·m/s², c3 = {:.6e} N·m/s, c4 = {:.4} N·m, Δt = {:.5} s",
+                    c.c1, c.c2, c.c3, c.c4, c.delta_t_s
+                );
+            }
+            for (name, e) in [("screening", &rep.screening), ("final", &rep.final_run)] {
+                println!(
+                    "  {name:<9} rtol {:.0e}: J = {:.4}; jerk raw {:.3} ({:+.1} %), LP10 {:.3} ({:+.1} %), LP2 {:.3} ({:+.1} %); a_rp long {:.3} ({:+.1} %); E_regen {:.3} kJ ({:+.1} %); t_lash {:.4} s; t_track {:.4} s",
+                    e.rtol,
+                    e.objective,
+                    e.metrics.jerk_peak_raw,
+                    e.changes.jerk_raw_pct,
+                    e.metrics.jerk_peak_filt,
+                    e.changes.jerk_lp10_pct,
+                    e.metrics.jerk_peak_lp2,
+                    e.changes.jerk_lp2_pct,
+                    e.metrics.arp_rms_long,
+                    e.changes.arp_long_pct,
+                    e.metrics.e_regen_kj,
+                    e.changes.e_regen_pct,
+                    e.metrics.t_lash,
+                    e.metrics.t_track
+                );
+            }
+            if !rep.keys_not_in_fmu.is_empty() {
+                println!("  note: keys without an FMU variable yet: {}", rep.keys_not_in_fmu.join(", "));
+            }
+            Ok(())
+        }
+        Cmd::Compare { opts } => pgep::compare::run(&opts, &mut std::io::stdout()).map_err(|e| e.to_string()),
         Cmd::Modes { p, damped } => {
             let params = p.load()?;
             let model = pgep::model::Model::new(&params).map_err(|e| e.to_string())?;
@@ -207,6 +419,65 @@ fn run(cli: Cli) -> Result<(), String> {
                 }
             }
             Ok(())
+        }
+    }
+}
+
+fn parse_var(s: &str) -> Result<Var, String> {
+    let (k, r) = s.split_once('=').ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
+    let (lo, hi) = r.split_once(':').ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
+    let lo: f64 = lo.trim().parse().map_err(|e| format!("--var {s}: {e}"))?;
+    let hi: f64 = hi.trim().parse().map_err(|e| format!("--var {s}: {e}"))?;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(format!("--var {s}: need finite LO < HI"));
+    }
+    if !Params::keys().iter().any(|x| x == k.trim()) {
+        return Err(format!("--var {s}: unknown parameter key"));
+    }
+    Ok(Var {
+        key: k.trim().to_string(),
+        lo,
+        hi,
+    })
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+struct Progress {
+    total: usize,
+    label: &'static str,
+    tty: bool,
+    start: std::time::Instant,
+}
+
+impl Progress {
+    fn new(total: usize, label: &'static str) -> Self {
+        use std::io::IsTerminal;
+        Progress {
+            total,
+            label,
+            tty: std::io::stderr().is_terminal(),
+            start: std::time::Instant::now(),
+        }
+    }
+    fn set(&mut self, done: usize, msg: &str) {
+        if !self.tty {
+            return;
+        }
+        let w = 30;
+        let f = (done.min(self.total) * w) / self.total.max(1);
+        eprint!(
+            "\r{} [{}{}] {}/{} {:.0}s {msg}   ",
+            self.label,
+            "#".repeat(f),
+            "-".repeat(w - f),
+            done,
+            self.total,
+            self.start.elapsed().as_secs_f64()
+        );
+    }
+    fn finish(&mut self) {
+        if self.tty {
+            eprintln!();
         }
     }
 }

@@ -120,7 +120,7 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 /// # Safety
 /// `c` is null or a pointer returned by [`instantiate`] and not yet freed.
 unsafe fn component<'a>(c: Fmi2Component) -> Option<&'a mut Component> {
-    if c.is_null() || (c as usize) % std::mem::align_of::<Component>() != 0 {
+    if c.is_null() || !(c as *const Component).is_aligned() {
         return None;
     }
     // SAFETY: per the contract, a non-null `c` came from Box::into_raw(Box<Component>).
@@ -166,9 +166,7 @@ pub unsafe fn in_slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [
     if p.is_null() {
         return Err(Fail::error(format!("{what} is NULL with n = {n}")));
     }
-    if (p as usize) % std::mem::align_of::<T>() != 0
-        || n > isize::MAX as usize / std::mem::size_of::<T>().max(1)
-    {
+    if !p.is_aligned() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
         return Err(Fail::error(format!(
             "{what} is misaligned or too long (n = {n})"
         )));
@@ -188,9 +186,7 @@ pub unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
     if p.is_null() {
         return Err(Fail::error(format!("{what} is NULL with n = {n}")));
     }
-    if (p as usize) % std::mem::align_of::<T>() != 0
-        || n > isize::MAX as usize / std::mem::size_of::<T>().max(1)
-    {
+    if !p.is_aligned() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
         return Err(Fail::error(format!(
             "{what} is misaligned or too long (n = {n})"
         )));
@@ -204,7 +200,7 @@ pub unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
 /// # Safety
 /// `p` is null or valid for a write of `T`.
 unsafe fn write_out<T>(p: *mut T, v: T, what: &str) -> Result<(), Fail> {
-    if p.is_null() || (p as usize) % std::mem::align_of::<T>() != 0 {
+    if p.is_null() || !p.is_aligned() {
         return Err(Fail::error(format!("{what} is NULL or misaligned")));
     }
     // SAFETY: checked non-null and aligned; the caller guarantees validity.
@@ -230,7 +226,7 @@ unsafe fn opt_str<'a>(s: Fmi2String) -> Option<std::borrow::Cow<'a, str>> {
 /// # Safety
 /// `s` is null or a pointer handed out by this module and not yet freed.
 unsafe fn state_box<'a>(s: Fmi2FmuState) -> Result<&'a mut StateBox, Fail> {
-    if s.is_null() || (s as usize) % std::mem::align_of::<StateBox>() != 0 {
+    if s.is_null() || !(s as *const StateBox).is_aligned() {
         return Err(Fail::error(
             "FMUstate is NULL or not an FMU state of this FMU",
         ));
@@ -261,9 +257,7 @@ pub unsafe fn instantiate(
     logging_on: Fmi2Boolean,
 ) -> Fmi2Component {
     let r = catch_unwind(AssertUnwindSafe(|| {
-        if functions.is_null()
-            || (functions as usize) % std::mem::align_of::<Fmi2CallbackFunctions>() != 0
-        {
+        if functions.is_null() || !functions.is_aligned() {
             return ptr::null_mut();
         }
         // SAFETY: non-null and aligned; the environment passes a valid struct. Copied by value.

@@ -1270,14 +1270,15 @@ mod tests {
     use std::cell::RefCell;
     use std::rc::Rc;
 
-    struct Rec(Rc<RefCell<Vec<(Status, String, String)>>>);
+    type Log = Rc<RefCell<Vec<(Status, String, String)>>>;
+    struct Rec(Log);
     impl LogSink for Rec {
         fn log(&self, s: Status, c: &str, m: &str) {
             self.0.borrow_mut().push((s, c.into(), m.into()));
         }
     }
 
-    fn new() -> (Instance, Rc<RefCell<Vec<(Status, String, String)>>>) {
+    fn new() -> (Instance, Log) {
         let log = Rc::new(RefCell::new(Vec::new()));
         let i = Instance::instantiate(
             "t",

@@ -14,6 +14,7 @@
 
 pub mod ga;
 pub mod nsga2;
+pub mod report;
 pub mod shaper_problem;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -191,13 +192,18 @@ pub fn polynomial_mutation(rng: &mut Rng, x: &mut [f64], bounds: &[(f64, f64)], 
 /// Evaluates every candidate with up to `jobs` threads; results are stored at the candidate's
 /// index, so the outcome does not depend on `jobs` or on thread timing.
 pub fn evaluate_all<P: Problem>(problem: &P, xs: &[Vec<f64>], jobs: usize) -> Vec<(Evaluation, P::Aux)> {
-    let n = xs.len();
+    par_map(xs, jobs, |x| problem.evaluate(x))
+}
+
+/// `items.iter().map(f)` on up to `jobs` threads, results in index order.
+pub fn par_map<T: Sync, R: Send, F: Fn(&T) -> R + Sync>(items: &[T], jobs: usize, f: F) -> Vec<R> {
+    let n = items.len();
     let jobs = jobs.max(1).min(n.max(1));
     if jobs == 1 {
-        return xs.iter().map(|x| problem.evaluate(x)).collect();
+        return items.iter().map(&f).collect();
     }
     let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<(Evaluation, P::Aux)>>> = Mutex::new((0..n).map(|_| None).collect());
+    let slots: Mutex<Vec<Option<R>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| loop {
@@ -205,19 +211,20 @@ pub fn evaluate_all<P: Problem>(problem: &P, xs: &[Vec<f64>], jobs: usize) -> Ve
                 if i >= n {
                     break;
                 }
-                let r = problem.evaluate(&xs[i]);
+                let r = f(&items[i]);
                 if let Ok(mut g) = slots.lock() {
                     g[i] = Some(r);
                 }
             });
         }
     });
-    slots
-        .into_inner()
-        .unwrap_or_default()
-        .into_iter()
+    let done: Vec<Option<R>> = match slots.into_inner() {
+        Ok(v) => v,
+        Err(p) => p.into_inner(),
+    };
+    done.into_iter()
         .enumerate()
-        .map(|(i, r)| r.unwrap_or_else(|| problem.evaluate(&xs[i])))
+        .map(|(i, r)| r.unwrap_or_else(|| f(&items[i])))
         .collect()
 }
 
