@@ -344,6 +344,7 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
                     rtol_final: rtol,
                     min_energy_frac: if fill { Some(0.95) } else { None },
                     initial: Vec::new(),
+                    max_drive_after_t0: Some(0.20),
                 };
                 log(&format!(
                     "[{:.0} s] {set}: GA cubic {pop} x {gens}{}",
@@ -433,14 +434,6 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
     let _ = writeln!(md, "\nTotal wall time {:.1} s ({jobs} threads).", start.elapsed().as_secs_f64());
     write(dir, "compare.md", &md)?;
     Ok(md)
-}
-
-/// Runs the comparison and writes the Markdown report to `w` (the CLI passes stdout).
-pub fn run(o: &CompareArgs, w: &mut dyn std::io::Write) -> Result<(), String> {
-    let md = run_report(o, &mut |l| {
-        let _ = writeln!(std::io::stderr(), "{l}");
-    })?;
-    w.write_all(md.as_bytes()).map_err(|e| e.to_string())
 }
 
 fn summarize_goal(md: &mut String, rows: &[Row], optima: &[(String, Params, Option<OptimumReport>)], compliant: bool) {

@@ -6,10 +6,16 @@
 //! Data flows one way: [`params::Params`] → derived constants ([`gear::GearSet`],
 //! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
 //! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
+//!
+//! `unsafe` is denied crate-wide and allowed only in the FMI ABI modules
+//! [`fmi2::boundary`] and [`fmi2::exports`]: the physics, solver, shapers and optimiser are
+//! safe Rust by construction.
+#![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod compare;
 pub mod gear;
+pub mod inputs;
 pub mod metrics;
 pub mod model;
 pub mod modes;

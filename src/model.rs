@@ -224,6 +224,9 @@ pub struct Model {
     pub lag: f64,
     /// Initial wheel (or body) speed [rad/s].
     pub omega_wheel0: f64,
+    /// Outside motor-torque command [N·m] replacing the shaper (`shaper = external`), set by
+    /// [`crate::sim::Simulation::set_inputs`] (src/inputs.rs).
+    pub t_m_input: Option<crate::inputs::Ramp>,
 }
 
 /// Reciprocals used on the hot path.
@@ -371,6 +374,7 @@ impl Model {
             gear: gear.clone(),
             vehicle,
             shaper: Shaper::Conventional,
+            t_m_input: None,
             layout,
             compliance,
             j_sun,
@@ -436,7 +440,10 @@ impl Model {
     /// Motor torque command (shaper, then the motor envelope) and its rate.
     #[inline(always)]
     fn motor_command(&self, t: f64, t_branch: f64, omega_sun: f64, b: &Braking) -> (f64, f64) {
-        let (cmd, dcmd) = self.shaper_torque(t, t_branch, omega_sun, b);
+        let (cmd, dcmd) = match &self.t_m_input {
+            Some(r) => r.at(t),
+            None => self.shaper_torque(t, t_branch, omega_sun, b),
+        };
         let lo = -self.vehicle.regen_limit(omega_sun);
         let hi = self.vehicle.drive_limit(omega_sun);
         if cmd < lo {

@@ -114,6 +114,9 @@ pub enum ShaperKind {
     TwoStage,
     /// Zero-vibration (ZV/ZVD) input-shaped ramp at the first driveline mode (§10, §15.5).
     InputShaped,
+    /// External: the motor-torque command comes from outside (FMU input `T_m_cmd`, src/inputs.rs);
+    /// the motor envelope still applies. Without an input it is held at T_md.
+    External,
 }
 
 impl ShaperKind {
@@ -126,6 +129,7 @@ impl ShaperKind {
             ShaperKind::RateLimit => 2,
             ShaperKind::TwoStage => 3,
             ShaperKind::InputShaped => 4,
+            ShaperKind::External => 5,
         }
     }
     /// Inverse of [`ShaperKind::code`].
@@ -136,6 +140,7 @@ impl ShaperKind {
             2 => Some(ShaperKind::RateLimit),
             3 => Some(ShaperKind::TwoStage),
             4 => Some(ShaperKind::InputShaped),
+            5 => Some(ShaperKind::External),
             _ => None,
         }
     }
@@ -147,6 +152,7 @@ impl ShaperKind {
             ShaperKind::RateLimit => "rate_limit",
             ShaperKind::TwoStage => "two_stage",
             ShaperKind::InputShaped => "input_shaped",
+            ShaperKind::External => "external",
         }
     }
     /// Every shaper, in code order.
@@ -413,6 +419,10 @@ pub struct Params {
     /// Input-shaped ramp: mode damping ratio [-], used when `zv_freq_Hz` > 0.
     #[serde(default)]
     pub zv_damping_ratio: f64,
+    /// Input-shaped ramp: shape the whole base command (true), or only the removal of the MD
+    /// torque while T_reg passes unshaped (false: T_m = T_reg + Σ A_i s(t − t_i), s = T_md → 0).
+    #[serde(default = "yes")]
+    pub zv_shape_regen: bool,
     /// Hydraulic fill: the front hydraulic brake makes up the regenerative braking demand that the
     /// shaped motor torque does not deliver, i_tot (min(T_m, 0) − T_reg) ≥ 0 from t0 on.
     #[serde(default)]
@@ -421,6 +431,10 @@ pub struct Params {
     /// i.e. fill i_tot (T_m − T_reg) ≥ 0 (the literal form).
     #[serde(default)]
     pub hydraulic_fill_drive: bool,
+    /// Brake pedal from outside (FMU input `brake_pedal`, src/inputs.rs) instead of the internal
+    /// ramp: z = braking_severity_final · pedal / pedal_final.
+    #[serde(default)]
+    pub brake_pedal_input: bool,
 }
 
 fn default_shaper() -> ShaperKind {
@@ -476,6 +490,9 @@ fn d_lash_speed() -> f64 {
 }
 fn one_u32() -> u32 {
     1
+}
+fn yes() -> bool {
+    true
 }
 
 /// A parsed TOML parameter file: the parameters plus the `derived_*` check values it carries.
@@ -852,8 +869,8 @@ impl Params {
             "tyre_slip_stiffness_per_tyre_N", "tyre_relaxation_length_m", "rate_limit_Nm_per_s",
             "lash_hold_torque_Nm", "lash_rate1_Nm_per_s", "lash_rate2_Nm_per_s", "lash_delay_s",
             "lash_detection", "lash_hold_time_s", "lash_hold_max_s", "lash_speed_threshold_rad_per_s",
-            "zv_order", "zv_base_rate_Nm_per_s", "zv_freq_Hz", "zv_damping_ratio", "hydraulic_fill",
-            "hydraulic_fill_drive",
+            "zv_order", "zv_base_rate_Nm_per_s", "zv_freq_Hz", "zv_damping_ratio", "zv_shape_regen", "hydraulic_fill",
+            "hydraulic_fill_drive", "brake_pedal_input",
         ]
     }
 }

@@ -212,6 +212,8 @@ pub struct InputShaped {
     pub pedal_ramp: f64,
     /// Time after t0 at which the base ramp meets T_reg (at the initial motor speed) [s].
     pub base_meet: f64,
+    /// Shape the whole base command (true), or only the removal of T_md (false).
+    pub shape_regen: bool,
 }
 
 impl InputShaped {
@@ -243,6 +245,24 @@ impl InputShaped {
             s += w * (wd * t).sin();
         }
         (c * c + s * s).sqrt()
+    }
+
+    /// The removal of the MD torque for `shape_regen` = false: s = T_md before t0, then a ramp
+    /// to 0 at `base_rate` (a step for 0).
+    #[inline]
+    fn md_part(&self, t: f64, t_branch: f64, t0: f64, t_md: f64) -> (f64, f64) {
+        if t_branch < t0 {
+            return (t_md, 0.0);
+        }
+        if self.base_rate <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let rest = t_md.abs() - self.base_rate * (t - t0);
+        if t_branch < t0 + t_md.abs() / self.base_rate && rest > 0.0 {
+            (t_md.signum() * rest, -t_md.signum() * self.base_rate)
+        } else {
+            (0.0, 0.0)
+        }
     }
 
     /// The base command b at time t (branch from `t_branch`) given the regenerative command
@@ -314,7 +334,8 @@ impl Shaper {
         let t0 = p.transition_time_s;
         let t_md = p.md_motor_torque_Nm;
         match p.shaper {
-            ShaperKind::Conventional => Shaper::Conventional,
+            // External: the command is the input T_m_cmd (Model::t_m_input); T_md until set
+            ShaperKind::Conventional | ShaperKind::External => Shaper::Conventional,
             ShaperKind::Tsrbm => {
                 let dt = p.ts_delta_t_s;
                 let f0 = t_md;
@@ -411,7 +432,14 @@ impl Shaper {
                     zeta: z,
                     base_rate: p.zv_base_rate_Nm_per_s,
                     pedal_ramp: p.pedal_ramp_s,
-                    base_meet,
+                    base_meet: if p.zv_shape_regen {
+                        base_meet
+                    } else if p.zv_base_rate_Nm_per_s > 0.0 {
+                        t_md.abs() / p.zv_base_rate_Nm_per_s
+                    } else {
+                        0.0
+                    },
+                    shape_regen: p.zv_shape_regen,
                 })
             }
         }
@@ -425,9 +453,12 @@ impl Shaper {
             Shaper::Cubic(c) => vec![t0, t0 + c.dt],
             Shaper::InputShaped(z) => {
                 let mut b = Vec::new();
+                b.push(t0 + z.pedal_ramp);
                 for &ti in &z.times {
                     b.push(t0 + ti);
-                    b.push(t0 + ti + z.pedal_ramp);
+                    if z.shape_regen {
+                        b.push(t0 + ti + z.pedal_ramp);
+                    }
                     if z.base_meet.is_finite() && z.base_meet > 0.0 {
                         b.push(t0 + ti + z.base_meet);
                     }
@@ -658,6 +689,19 @@ impl Model {
     #[inline]
     pub fn shaper_torque(&self, t: f64, t_branch: f64, omega_sun: f64, b: &Braking) -> (f64, f64) {
         match &self.shaper {
+            Shaper::InputShaped(z) if !z.shape_regen => {
+                // T_reg unshaped, only the removal of T_md convolved with the impulses
+                if t_branch < self.t0 {
+                    return (self.t_md, 0.0);
+                }
+                let (mut v, mut dv) = (b.t_reg, b.dt_reg);
+                for (&a, &ti) in z.amplitudes.iter().zip(&z.times) {
+                    let (x, dx) = z.md_part(t - ti, t_branch - ti, self.t0, self.t_md);
+                    v += a * x;
+                    dv += a * dx;
+                }
+                (v, dv)
+            }
             Shaper::InputShaped(z) => {
                 if t_branch < self.t0 {
                     return (self.t_md, 0.0);

@@ -40,6 +40,10 @@ pub struct Vehicle {
     pub motor_peak_torque: f64,
     /// Motor peak regenerative torque magnitude [N·m] (> 0).
     pub motor_regen_torque: f64,
+    /// Final pedal position of the internal ramp [-] (maps an outside pedal onto z).
+    pub pedal_final: f64,
+    /// Outside brake pedal (0..1) replacing the internal ramp, if switched on (src/inputs.rs).
+    pub pedal_input: Option<crate::inputs::Ramp>,
 }
 
 /// Braking quantities at one instant (spec §7), wheel-side torques in N·m.
@@ -94,6 +98,8 @@ impl Vehicle {
             motor_power: p.motor_max_power_W,
             motor_peak_torque: p.motor_peak_torque_Nm,
             motor_regen_torque: -p.motor_peak_regen_torque_Nm,
+            pedal_final: p.pedal_final,
+            pedal_input: None,
         }
     }
 
@@ -124,6 +130,12 @@ impl Vehicle {
     /// between breakpoints sees one smooth formula (spec §7).
     #[inline]
     pub fn severity(&self, t: f64, t_branch: f64) -> (f64, f64) {
+        if let Some(r) = &self.pedal_input {
+            // outside pedal: z = z_f · pedal / pedal_final (pedal_final = 0: z = z_f · pedal)
+            let (u, du) = r.at(t);
+            let g = if self.pedal_final > 0.0 { self.z_final / self.pedal_final } else { self.z_final };
+            return (g * u, g * du);
+        }
         if t_branch < self.t0 {
             (0.0, 0.0)
         } else if t_branch < self.t0 + self.ramp {

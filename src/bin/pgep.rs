@@ -146,6 +146,9 @@ enum Cmd {
         /// Constraint: E_regen >= FRAC x the conventional run's.
         #[arg(long)]
         min_energy_frac: Option<f64>,
+        /// Constraint: the motor stops driving (T_m <= 0) within this time after t0 [s]; 0 = off.
+        #[arg(long, default_value_t = 0.20)]
+        max_drive_after_t0: f64,
         /// Initial point(s) "v1,v2,..." placed in the first population.
         #[arg(long = "init", value_name = "V1,V2,..")]
         init: Vec<String>,
@@ -260,6 +263,7 @@ fn run(cli: Cli) -> Result<(), String> {
             rtol_final,
             hydraulic_fill,
             min_energy_frac,
+            max_drive_after_t0,
             init,
             pareto,
             out,
@@ -347,6 +351,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 rtol_final,
                 min_energy_frac,
                 initial,
+                max_drive_after_t0: (max_drive_after_t0 > 0.0).then_some(max_drive_after_t0),
             };
             let mut bar = Progress::new(gens + 1, "GA");
             let rep = report::optimize_shaper(&params, space, &o, |r| {
@@ -399,7 +404,12 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Cmd::Compare { opts } => pgep::compare::run(&opts, &mut std::io::stdout()).map_err(|e| e.to_string()),
+        Cmd::Compare { opts } => {
+            let md = pgep::compare::run_report(&opts, &mut |l| eprintln!("{l}"))?;
+            println!("{md}");
+            println!("(written to {}/compare.md)", opts.out_dir.display());
+            Ok(())
+        }
         Cmd::Modes { p, damped } => {
             let params = p.load()?;
             let model = pgep::model::Model::new(&params).map_err(|e| e.to_string())?;

@@ -12,7 +12,9 @@
 //! There is no global mutable state: instances are independent and may live on different
 //! threads (one thread per instance at a time, as FMI requires).
 
+#[allow(unsafe_code)]
 pub mod boundary;
+#[allow(unsafe_code)]
 pub mod exports;
 pub mod instance;
 pub mod state;

@@ -105,6 +105,9 @@ pub struct OptimumReport {
     pub final_run: Evaluated,
     /// Energy floor (fraction of the conventional E_regen), if constrained.
     pub min_energy_frac: Option<f64>,
+    /// Drive-time constraint (T_m ≤ 0 within this time after t0) [s], if constrained.
+    #[serde(default)]
+    pub max_drive_after_t0: Option<f64>,
     /// Constraint violation of the optimum at screening (0 = feasible).
     pub violation: f64,
     /// GA settings.
@@ -195,6 +198,8 @@ pub struct OptimizeOptions {
     pub min_energy_frac: Option<f64>,
     /// Initial points placed in the first population.
     pub initial: Vec<Vec<f64>>,
+    /// Constraint: T_m ≤ 0 within this time after t0 [s] (None = off; default 0.20 s).
+    pub max_drive_after_t0: Option<f64>,
 }
 
 /// Evaluates `p` and the conventional run from t = 0 at `rtol`.
@@ -215,7 +220,8 @@ pub fn evaluate_full(p: &Params, rtol: f64) -> Result<Evaluated, SimError> {
 /// GA search over `vars` of the shaper set in `base` (spec §15.7), then the final re-run.
 pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(base: &Params, vars: Vec<Var>, o: &OptimizeOptions, progress: F) -> Result<OptimumReport, SimError> {
     let start = std::time::Instant::now();
-    let prob = ShaperProblem::new(base, vars.clone(), o.rtol_screen, Objectives::Weighted, o.min_energy_frac)?;
+    let mut prob = ShaperProblem::new(base, vars.clone(), o.rtol_screen, Objectives::Weighted, o.min_energy_frac)?;
+    prob.max_drive_after_t0 = o.max_drive_after_t0;
     let res = ga::minimize(&prob, &o.ga, &o.initial, progress);
     let wall = start.elapsed().as_secs_f64();
     let p = prob.params_for(&res.x)?;
@@ -253,6 +259,7 @@ pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(base: &Params, vars: Vec<Var
         screening,
         final_run,
         min_energy_frac: o.min_energy_frac,
+        max_drive_after_t0: o.max_drive_after_t0,
         violation: res.eval.violation,
         ga: o.ga.clone(),
         evaluations: res.evaluations,

@@ -45,7 +45,7 @@ impl Var {
 /// u0, u1 ∈ [0, 3], Hermite form).
 pub fn default_space(kind: ShaperKind) -> Vec<Var> {
     match kind {
-        ShaperKind::Conventional => Vec::new(),
+        ShaperKind::Conventional | ShaperKind::External => Vec::new(),
         ShaperKind::Tsrbm => vec![
             Var::new("ts_delta_t_s", 0.03, 0.20),
             Var::new("ts_u0", 0.0, 3.0),
@@ -90,6 +90,10 @@ pub struct ShaperProblem {
     pub objectives: Objectives,
     /// Optional floor on E_regen as a fraction of the conventional run's (constraint).
     pub min_energy_frac: Option<f64>,
+    /// Constraint: the motor stops driving (T_m ≤ 0) within this time after t0 [s]. Default
+    /// 0.20 s, what every admissible cubic of §15.7 satisfies; it keeps other shapers from
+    /// gaming the guard by driving on while the driver brakes.
+    pub max_drive_after_t0: Option<f64>,
     /// Metrics of the conventional run on the same windows and tolerance (the reference).
     pub reference: Metrics,
     md: SimState,
@@ -124,6 +128,7 @@ impl ShaperProblem {
             settings,
             objectives,
             min_energy_frac,
+            max_drive_after_t0: Some(0.20),
             reference: Metrics::default(),
             md,
             md_record,
@@ -192,6 +197,10 @@ impl ShaperProblem {
         if let Some(frac) = self.min_energy_frac {
             let need = frac * self.reference.e_regen_kj;
             violation += ((need - m.e_regen_kj) / self.reference.e_regen_kj.abs().max(1e-9)).max(0.0);
+        }
+        if let Some(lim) = self.max_drive_after_t0 {
+            let late = m.t_tm_zero - p.transition_time_s - lim;
+            violation += if late.is_nan() { 1.0 } else { (late / lim).max(0.0) };
         }
         match self.objectives {
             Objectives::Weighted => Evaluation {

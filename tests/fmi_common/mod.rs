@@ -174,7 +174,7 @@ pub fn lib_path() -> PathBuf {
     let exe = std::env::current_exe().expect("current_exe");
     let deps = exe.parent().expect("deps dir").to_path_buf();
     let profile = deps.parent().expect("profile dir").to_path_buf();
-    for c in [profile.join("libpgep.so"), deps.join("libpgep.so")] {
+    for c in [deps.join("libpgep.so"), profile.join("libpgep.so")] {
         if c.is_file() {
             return c;
         }

@@ -1,0 +1,268 @@
+#!/usr/bin/env python3
+"""Parameter sweeps of dist/PGEP.fmu: a grid or a random sample over any FMU parameters, every
+metric of ``pgep_demo.metrics.compute_metrics`` in one table (CSV and Parquet).
+
+Execution (the same task function in all three modes):
+
+* default: a ``dask.distributed.LocalCluster`` on this machine (``--workers``, default 2,
+  one thread each, loopback only, no dashboard), started and stopped by the script;
+* ``--scheduler ADDRESS`` (e.g. ``tcp://10.0.0.5:8786``): an existing Dask cluster; the FMU is
+  shipped to the workers as bytes (scattered once), so they need only this script's Python
+  dependencies, not the repository or a shared file system;
+* ``--serial``: a plain loop in this process, no Dask.
+
+A failing run (bad parameter such as ``N=9``, a solver failure) becomes a row with
+``status = "error"`` and the message in ``error``; the sweep goes on. Rows are ordered by
+``case`` (the index in the sample), so the table does not depend on the mode or on the order
+in which workers finish.
+
+Examples::
+
+    scripts/sweep.py --grid backlash_sun=3e-5,5.682e-5,1e-4 --grid mesh_stiffness_scale=0,1 \\
+        --grid shaper=0,1 --grid v0=11.1,22.2 --out results/sweep
+    scripts/sweep.py --random 200 --range backlash_sun=2e-5:1.2e-4 --range tsrbm_dt=0.03:0.2 \\
+        --set shaper=1 --seed 1 --scheduler tcp://scheduler:8786 --out results/mc
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+#: Integer parameters of the FMU (values are passed to fmpy as int)
+INTEGER_PARAMS = {"N", "distribution", "shaper", "tsrbm_form", "mesh_harmonics"}
+#: outputs recorded for the metrics (the mesh columns of planet 1..N are added per run)
+BASE_OUTPUTS = ["v", "a", "jerk", "a_rp", "T_m", "T_hyd", "v_ref", "a_rp_planet_rms", "w_sun"]
+
+
+def _value(name: str, text: str):
+    if name in INTEGER_PARAMS:
+        return int(float(text))
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    return float(text)
+
+
+def grid_cases(grid: dict[str, list], fixed: dict | None = None) -> list[dict]:
+    """The Cartesian product of ``grid`` (name -> values), each merged over ``fixed``."""
+    names = list(grid)
+    cases = []
+    for combo in itertools.product(*(grid[n] for n in names)):
+        c = dict(fixed or {})
+        c.update(zip(names, combo))
+        cases.append(c)
+    return cases
+
+
+def random_cases(n: int, ranges: dict[str, tuple], fixed: dict | None = None, seed: int = 0) -> list[dict]:
+    """``n`` uniform samples over ``ranges`` (name -> (lo, hi); integers inclusive)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(n):
+        c = dict(fixed or {})
+        for name, (lo, hi) in ranges.items():
+            c[name] = int(rng.integers(int(lo), int(hi) + 1)) if name in INTEGER_PARAMS else float(rng.uniform(lo, hi))
+        cases.append(c)
+    return cases
+
+
+def _fmu_file(fmu) -> str:
+    """A local path for ``fmu``: a path as is; bytes (scattered to a remote worker) are written
+    once per worker into the temp directory, named by their SHA-256."""
+    if isinstance(fmu, (str, os.PathLike)):
+        return str(fmu)
+    digest = hashlib.sha256(fmu).hexdigest()[:16]
+    path = Path(tempfile.gettempdir()) / f"pgep-sweep-{digest}.fmu"
+    if not path.is_file():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_bytes(fmu)
+        os.replace(tmp, path)
+    return str(path)
+
+
+def run_case(fmu, case: int, params: dict, stop_time: float, interval: float) -> dict:
+    """One simulation and its metrics: a flat row (case, parameters, status, error, wall_s,
+    metrics). Never raises: a failure is a row with status "error"."""
+    t_start = time.perf_counter()
+    row = {"case": case, **params, "status": "ok", "error": ""}
+    messages: list[str] = []
+    try:
+        from pgep_demo import fmu as pfmu
+        from pgep_demo import metrics as pmetrics
+
+        from fmpy import simulate_fmu
+
+        path = _fmu_file(fmu)
+        n = int(params.get("N", 4))
+        names = pfmu.variable_names(path)
+        unknown = sorted(set(params) - names)
+        if unknown:
+            raise KeyError(f"the FMU has no parameter(s) {unknown}")
+        outputs = BASE_OUTPUTS + [f"delta_s{i}" for i in range(1, max(1, min(n, 8)) + 1)]
+        outputs = [o for o in outputs if o in names]
+
+        def logger(_env, _name, status, _category, message):
+            if status >= 3:     # fmi2Error, fmi2Fatal: keep the FMU's own message for the row
+                messages.append(message.decode(errors="replace") if isinstance(message, bytes) else str(message))
+
+        try:
+            res = simulate_fmu(path, fmi_type="CoSimulation", start_time=0.0, stop_time=stop_time,
+                               output_interval=interval, start_values=dict(params),
+                               output=outputs, logger=logger)
+        except Exception as e:
+            if messages:
+                raise RuntimeError("; ".join(messages)) from e
+            raise
+        windows = {k: (lo, min(hi, stop_time)) for k, (lo, hi) in pmetrics.STANDARD_WINDOWS.items()}
+        m = pmetrics.compute_metrics(res, windows=windows, t0=float(params.get("t0", 0.2)),
+                                     backlash=float(params.get("backlash_sun", 5.68208e-5)),
+                                     n_planets=n)
+        for k, v in m.items():
+            row[k] = float("nan") if v is None else float(v)
+    except Exception as e:  # noqa: BLE001 (every failure becomes a row)
+        row["status"] = "error"
+        row["error"] = f"{type(e).__name__}: {e}"
+    row["wall_s"] = time.perf_counter() - t_start
+    return row
+
+
+def _bar(total: int, enabled: bool):
+    from tqdm import tqdm
+    return tqdm(total=total, desc="sweep", unit="run", disable=not enabled, dynamic_ncols=True,
+                mininterval=0.5)
+
+
+def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
+              interval: float = 1e-4, serial: bool = False, scheduler: str | None = None,
+              workers: int = 2, progress: bool = True):
+    """Runs every case; returns a pandas DataFrame ordered by ``case``.
+
+    ``serial``: in-process loop. Otherwise Dask: ``scheduler`` = an address of a running
+    scheduler, or None for a LocalCluster of ``workers`` single-threaded worker processes."""
+    import pandas as pd
+
+    rows = []
+    if serial:
+        with _bar(len(cases), progress) as bar:
+            for i, p in enumerate(cases):
+                rows.append(run_case(str(fmu_path), i, p, stop_time, interval))
+                bar.update(1)
+    else:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler)
+        try:
+            # the workers import pgep_demo from the scripts dir: ship it with the task when
+            # the scheduler is remote (a LocalCluster inherits sys.path through the environment)
+            if scheduler is not None:
+                client.upload_file(str(_zip_pgep_demo()))
+                fmu = client.scatter(Path(fmu_path).read_bytes(), broadcast=True)
+            else:
+                fmu = str(Path(fmu_path).resolve())
+            futures = [client.submit(run_case, fmu, i, p, stop_time, interval, pure=False)
+                       for i, p in enumerate(cases)]
+            with _bar(len(cases), progress) as bar:
+                for fut in as_completed(futures):
+                    rows.append(fut.result())
+                    bar.update(1)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    df = pd.DataFrame(rows).sort_values("case", kind="stable").reset_index(drop=True)
+    return df
+
+
+def _zip_pgep_demo() -> Path:
+    import zipfile
+    out = Path(tempfile.gettempdir()) / "pgep_demo.zip"
+    with zipfile.ZipFile(out, "w") as z:
+        for f in sorted((HERE / "pgep_demo").glob("*.py")):
+            z.write(f, f"pgep_demo/{f.name}")
+    return out
+
+
+def write_table(df, out: str | Path) -> tuple[Path, Path]:
+    """Writes ``out``.csv and ``out``.parquet (pyarrow); returns both paths."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    csv, pq = out.with_suffix(".csv"), out.with_suffix(".parquet")
+    df.to_csv(csv, index=False)
+    df.to_parquet(pq, index=False)
+    return csv, pq
+
+
+def _kv(items, conv):
+    d = {}
+    for it in items or []:
+        name, _, val = it.partition("=")
+        if not val:
+            raise SystemExit(f"expected NAME=VALUE, got {it!r}")
+        d[name.strip()] = conv(name.strip(), val)
+    return d
+
+
+def main(argv=None) -> int:
+    from pgep_demo.paths import DIST_FMU
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fmu", default=str(DIST_FMU), help="FMU file (default dist/PGEP.fmu)")
+    ap.add_argument("--grid", action="append", metavar="NAME=V1,V2,...",
+                    help="grid axis (repeat); the cases are the Cartesian product")
+    ap.add_argument("--random", type=int, metavar="N", help="N random cases over --range instead of a grid")
+    ap.add_argument("--range", action="append", metavar="NAME=LO:HI", help="range of a random axis (repeat)")
+    ap.add_argument("--set", action="append", metavar="NAME=VALUE", help="fixed parameter of every case")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ap.add_argument("--stop-time", type=float, default=0.6, help="stop time [s] (default 0.6)")
+    ap.add_argument("--interval", type=float, default=1e-4, help="output interval [s] (default 1e-4)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--serial", action="store_true", help="run in this process, no Dask")
+    mode.add_argument("--scheduler", metavar="ADDRESS", help="address of a running Dask scheduler")
+    ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    ap.add_argument("--out", default="results/sweep", help="output prefix: PREFIX.csv and PREFIX.parquet")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a = ap.parse_args(argv)
+
+    fixed = _kv(a.set, _value)
+    if a.random:
+        ranges = _kv(a.range, lambda n, v: tuple(float(x) for x in v.split(":")))
+        cases = random_cases(a.random, ranges, fixed, a.seed)
+    else:
+        grid = _kv(a.grid, lambda n, v: [_value(n, x) for x in v.split(",")])
+        cases = grid_cases(grid, fixed) if grid else [fixed]
+    t = time.perf_counter()
+    df = run_sweep(cases, a.fmu, a.stop_time, a.interval, a.serial, a.scheduler, a.workers,
+                   not a.no_progress)
+    wall = time.perf_counter() - t
+    csv, pq = write_table(df, a.out)
+    bad = df[df.status != "ok"]
+    mode_s = "serial" if a.serial else (a.scheduler or f"LocalCluster({a.workers})")
+    print(f"{len(df)} runs in {wall:.1f} s ({len(df) / wall:.2f} runs/s, {mode_s}); "
+          f"{len(bad)} failed; wrote {csv} and {pq}")
+    for _, r in bad.iterrows():
+        params = {k: r[k] for k in cases[int(r.case)]}
+        print(f"  case {r.case} {params}: {r.error}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,226 @@
+//! The optimisers on problems with known answers (sphere, Rosenbrock, ZDT1, a constrained
+//! quadratic), seed reproducibility with any number of threads, and the shaper problem: the
+//! MD-snapshot shortcut gives the same metrics as a full run, and the anti-gaming guard of
+//! §15.7 rejects a candidate whose lash crossing comes too late.
+
+use pgep::metrics::{self, Metrics};
+use pgep::optimize::ga::{self, GaSettings};
+use pgep::optimize::nsga2::{self, Nsga2Settings};
+use pgep::optimize::shaper_problem::{full_run, Objectives, ShaperProblem, Var};
+use pgep::optimize::{Evaluation, Problem};
+use pgep::params::{LashDetection, Params, ShaperKind};
+
+struct Rosenbrock;
+impl Problem for Rosenbrock {
+    type Aux = ();
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(-2.0, 2.0), (-1.0, 3.0)]
+    }
+    fn evaluate(&self, x: &[f64]) -> (Evaluation, ()) {
+        let f = (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
+        (Evaluation::single(f), ())
+    }
+}
+
+struct Sphere(usize);
+impl Problem for Sphere {
+    type Aux = usize;
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(-3.0, 5.0); self.0]
+    }
+    fn evaluate(&self, x: &[f64]) -> (Evaluation, usize) {
+        (Evaluation::single(x.iter().map(|v| (v - 0.5) * (v - 0.5)).sum()), x.len())
+    }
+}
+
+/// min x² on [−2, 2] subject to x ≥ 1 (violation 1 − x): the optimum is the boundary x = 1.
+struct Constrained;
+impl Problem for Constrained {
+    type Aux = ();
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(-2.0, 2.0)]
+    }
+    fn evaluate(&self, x: &[f64]) -> (Evaluation, ()) {
+        (
+            Evaluation {
+                f: vec![x[0] * x[0]],
+                violation: (1.0 - x[0]).max(0.0),
+            },
+            (),
+        )
+    }
+}
+
+/// ZDT1 (Zitzler, Deb & Thiele 2000), n = 8: Pareto front f2 = 1 − √f1, f1 ∈ [0, 1] (g = 1).
+struct Zdt1;
+impl Problem for Zdt1 {
+    type Aux = ();
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0); 8]
+    }
+    fn n_objectives(&self) -> usize {
+        2
+    }
+    fn evaluate(&self, x: &[f64]) -> (Evaluation, ()) {
+        let g = 1.0 + 9.0 * x[1..].iter().sum::<f64>() / (x.len() - 1) as f64;
+        let f1 = x[0];
+        let f2 = g * (1.0 - (f1 / g).sqrt());
+        (
+            Evaluation {
+                f: vec![f1, f2],
+                violation: 0.0,
+            },
+            (),
+        )
+    }
+}
+
+#[test]
+fn ga_finds_the_minimum_of_sphere_and_rosenbrock() {
+    let s = GaSettings {
+        population: 40,
+        generations: 80,
+        jobs: 1,
+        ..Default::default()
+    };
+    let r = ga::minimize(&Sphere(4), &s, &[], |_| {});
+    assert!(r.eval.f[0] < 1e-3, "sphere: {:?} f = {}", r.x, r.eval.f[0]);
+    assert_eq!(r.evaluations, 40 + 80 * 38, "elites are not re-evaluated");
+    let s = GaSettings {
+        population: 60,
+        generations: 150,
+        jobs: 1,
+        ..Default::default()
+    };
+    let r = ga::minimize(&Rosenbrock, &s, &[], |_| {});
+    assert!(r.eval.f[0] < 1e-2, "Rosenbrock: {:?} f = {}", r.x, r.eval.f[0]);
+    assert!((r.x[0] - 1.0).abs() < 0.1 && (r.x[1] - 1.0).abs() < 0.2, "{:?}", r.x);
+}
+
+#[test]
+fn same_seed_same_bits_with_any_thread_count() {
+    let base = GaSettings {
+        population: 20,
+        generations: 15,
+        seed: 42,
+        jobs: 1,
+        ..Default::default()
+    };
+    let a = ga::minimize(&Rosenbrock, &base, &[], |_| {});
+    let b = ga::minimize(&Rosenbrock, &GaSettings { jobs: 3, ..base.clone() }, &[], |_| {});
+    assert_eq!(a.x, b.x);
+    assert_eq!(a.eval.f[0].to_bits(), b.eval.f[0].to_bits());
+    assert_eq!(a.history, b.history);
+    let c = ga::minimize(&Rosenbrock, &GaSettings { seed: 43, ..base }, &[], |_| {});
+    assert_ne!(a.x, c.x, "another seed, another search");
+}
+
+#[test]
+fn constraint_handling_prefers_feasible() {
+    let s = GaSettings {
+        population: 30,
+        generations: 40,
+        jobs: 2,
+        ..Default::default()
+    };
+    let r = ga::minimize(&Constrained, &s, &[], |_| {});
+    assert!(r.eval.feasible(), "{:?}", r.eval);
+    assert!((r.x[0] - 1.0).abs() < 1e-2, "boundary optimum x = 1: {:?}", r.x);
+    // an infeasible initial point with a better objective does not survive as the best
+    let r = ga::minimize(&Constrained, &s, &[vec![0.0]], |_| {});
+    assert!(r.eval.feasible() && r.x[0] >= 1.0);
+}
+
+/// NSGA-II recovers the ZDT1 front: generational distance (mean distance of the final front to
+/// the true front f2 = 1 − √f1) small, and the front spans f1 from near 0 to near 1.
+#[test]
+fn nsga2_recovers_zdt1_front() {
+    let s = Nsga2Settings {
+        population: 60,
+        generations: 150,
+        seed: 3,
+        jobs: 2,
+        ..Default::default()
+    };
+    let r = nsga2::minimize(&Zdt1, &s, |_, _| {});
+    assert!(r.front.len() >= 30, "front of {}", r.front.len());
+    let true_front: Vec<(f64, f64)> = (0..=2000).map(|i| i as f64 / 2000.0).map(|f1| (f1, 1.0 - f1.sqrt())).collect();
+    let mut gd = 0.0;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &i in &r.front {
+        let f = &r.population[i].eval.f;
+        lo = lo.min(f[0]);
+        hi = hi.max(f[0]);
+        let d = true_front.iter().map(|&(a, b)| ((f[0] - a).powi(2) + (f[1] - b).powi(2)).sqrt()).fold(f64::INFINITY, f64::min);
+        gd += d;
+    }
+    gd /= r.front.len() as f64;
+    assert!(gd < 0.02, "generational distance {gd}");
+    assert!(lo < 0.05 && hi > 0.9, "spread {lo} … {hi}");
+}
+
+/// Candidates continued from the MD snapshot reproduce a full run from t = 0 bit for bit, and
+/// the reference is the conventional run on the same windows (J = 1 for Conventional).
+#[test]
+fn shaper_problem_snapshot_matches_full_run() {
+    let mut p = Params::compliant();
+    p.shaper = ShaperKind::Tsrbm;
+    let vars = vec![
+        Var { key: "ts_delta_t_s".into(), lo: 0.03, hi: 0.2 },
+        Var { key: "ts_u0".into(), lo: 0.0, hi: 3.0 },
+        Var { key: "ts_u1".into(), lo: 0.0, hi: 3.0 },
+    ];
+    let prob = ShaperProblem::new(&p, vars, 1e-7, Objectives::Weighted, None).unwrap();
+    let x = [0.12, 1.0, 1.0];
+    let q = prob.params_for(&x).unwrap();
+    let (_, m_snap) = prob.run_params(&q).unwrap();
+    let (_, m_full) = full_run(&q, 1e-7).unwrap();
+    assert_eq!(m_snap, m_full);
+    let mut conv = q.clone();
+    conv.shaper = ShaperKind::Conventional;
+    let (_, m_conv) = full_run(&conv, 1e-7).unwrap();
+    assert_eq!(prob.reference, m_conv);
+    assert!((metrics::objective(&m_conv, &prob.reference, &conv) - 1.0).abs() < 1e-12);
+    let (e, aux) = prob.evaluate(&x);
+    assert!(e.feasible() && aux == Some(m_snap));
+    assert!((e.f[0] - metrics::objective(&m_snap, &prob.reference, &q)).abs() < 1e-15);
+}
+
+/// §15.7 guard: J = 10 when the lash is crossed later than window end − 0.1 s (or never). A
+/// two-stage candidate holding +10 N·m (no crossing; at +2 N·m the shuffle still unloads the
+/// meshes) until a 0.45 s time-out has not crossed the lash inside the window: rejected,
+/// although its peaks inside the window are small.
+#[test]
+fn guard_rejects_a_late_lash_crossing() {
+    let p = Params::compliant();
+    let r = Metrics {
+        jerk_peak_raw: 50.0,
+        arp_rms_long: 70.0,
+        ..Default::default()
+    };
+    let mut m = Metrics {
+        jerk_peak_raw: 1.0,
+        arp_rms_long: 1.0,
+        t_lash: 0.59,
+        ..Default::default()
+    };
+    assert!(metrics::objective(&m, &r, &p) < 0.1);
+    m.t_lash = 0.61;
+    assert_eq!(metrics::objective(&m, &r, &p), 10.0);
+    m.t_lash = f64::NAN;
+    assert_eq!(metrics::objective(&m, &r, &p), 10.0);
+    // a simulated late candidate
+    let mut q = p.clone();
+    q.shaper = ShaperKind::TwoStage;
+    q.lash_hold_torque_Nm = 10.0;
+    q.lash_detection = LashDetection::Time;
+    q.lash_hold_time_s = 0.45;
+    q.lash_hold_max_s = 0.45;
+    let prob = ShaperProblem::new(&q, vec![Var { key: "lash_rate2_Nm_per_s".into(), lo: 500.0, hi: 5000.0 }], 1e-7, Objectives::Weighted, None).unwrap();
+    let (e, aux) = prob.evaluate(&[1000.0]);
+    let m = aux.unwrap();
+    assert!(m.t_lash > 0.6 || m.t_lash.is_nan(), "t_lash {}", m.t_lash);
+    assert_eq!(e.f[0], 10.0);
+    // and it also breaks the drive-time constraint (T_m > 0 for 0.5 s after t0)
+    assert!(!e.feasible());
+}
