@@ -129,6 +129,10 @@ struct VarSpec {
     conv: Option<String>,
     derived: Option<String>,
     out: Option<String>,
+    /// inputs: the `inputs::Inputs` field the input drives (issue 6)
+    input: Option<String>,
+    /// outputs: the inputs they depend on directly (ModelStructure `dependencies`)
+    depends: Option<Vec<String>>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -159,6 +163,10 @@ struct Var {
     out: Option<String>,
     /// Array slot (0-based) for array entries.
     slot: Option<usize>,
+    /// Inputs: the `inputs::Inputs` field.
+    input: Option<String>,
+    /// Outputs: names of the inputs with direct feedthrough.
+    depends: Vec<String>,
 }
 
 fn fail(msg: String) -> ! {
@@ -297,10 +305,11 @@ fn expand(table: &Table, types: &BTreeMap<&str, &TypeDef>) -> Vec<Var> {
                     (_, "Real") => "continuous".into(),
                     _ => "discrete".into(),
                 });
-        let initial = if s.causality == "parameter" {
-            "exact"
-        } else {
-            "calculated"
+        let initial = match s.causality.as_str() {
+            "parameter" => "exact",
+            // FMI 2.0: no `initial` attribute on inputs
+            "input" => "",
+            _ => "calculated",
         };
         let unit = s.unit.clone().or_else(|| decl.and_then(|t| t.unit.clone()));
         let display_unit = s
@@ -344,6 +353,8 @@ fn expand(table: &Table, types: &BTreeMap<&str, &TypeDef>) -> Vec<Var> {
                 derived: s.derived.clone(),
                 out: s.out.clone(),
                 slot: templated.then_some(i as usize),
+                input: s.input.clone(),
+                depends: s.depends.clone().unwrap_or_default(),
             });
         }
     }
@@ -559,8 +570,25 @@ fn check(
                     ));
                 }
             }
+            "input" => {
+                if v.ty != "Real" || v.variability != "continuous" {
+                    fail(format!("{}: inputs are continuous Reals", v.name));
+                }
+                if v.start.is_none() {
+                    fail(format!("{}: an input needs a start value", v.name));
+                }
+                if v.key.is_some() || v.out.is_some() {
+                    fail(format!("{}: an input has no `key` and no `out`", v.name));
+                }
+                if !matches!(v.input.as_deref(), Some("brake_pedal" | "t_m_cmd")) {
+                    fail(format!(
+                        "{}: an input needs `input` = \"brake_pedal\" or \"t_m_cmd\" (an Inputs field)",
+                        v.name
+                    ));
+                }
+            }
             c => fail(format!(
-                "{}: causality {c:?} not supported (parameter or output)",
+                "{}: causality {c:?} not supported (parameter, input or output)",
                 v.name
             )),
         }
@@ -650,7 +678,7 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
     );
     let _ = writeln!(
         x,
-        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#,
+        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#,
         esc(&m.modelIdentifier)
     );
     let _ = writeln!(x, "  <UnitDefinitions>");
@@ -748,13 +776,17 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         let _ = writeln!(x, "    <!-- index {} -->", i + 1);
         let _ = writeln!(
             x,
-            r#"    <ScalarVariable name="{}" valueReference="{}" description="{}" causality="{}" variability="{}" initial="{}">"#,
+            r#"    <ScalarVariable name="{}" valueReference="{}" description="{}" causality="{}" variability="{}"{}>"#,
             esc(&v.name),
             v.vr,
             esc(&v.description),
             v.causality,
             v.variability,
-            v.initial
+            if v.initial.is_empty() {
+                String::new()
+            } else {
+                format!(r#" initial="{}""#, v.initial)
+            }
         );
         let mut a = String::new();
         if let Some(d) = &v.declared_type {
@@ -808,12 +840,29 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
     }
     let _ = writeln!(x, "  </ModelVariables>");
     let _ = writeln!(x, "  <ModelStructure>");
-    // Outputs: every output; there are no inputs (and no exposed states), so they depend on none
-    // of the knowns of the Outputs list.
+    // Outputs: every output, depending directly on the inputs of its `depends` column (direct
+    // feedthrough); no states are exposed.
     let _ = writeln!(x, "    <Outputs>");
     for (i, v) in vars.iter().enumerate() {
         if v.causality == "output" {
-            let _ = writeln!(x, r#"      <Unknown index="{}" dependencies=""/>"#, i + 1);
+            let deps: Vec<String> = v
+                .depends
+                .iter()
+                .map(|d| {
+                    match vars.iter().position(|w| &w.name == d && w.causality == "input") {
+                        Some(j) => (j + 1).to_string(),
+                        None => fail(format!("{}: depends on {d:?}, which is not an input", v.name)),
+                    }
+                })
+                .collect();
+            let _ = writeln!(
+                x,
+                r#"      <Unknown index="{}" dependencies="{}"/>"#,
+                i + 1,
+                deps.join(" ")
+            );
+        } else if !v.depends.is_empty() {
+            fail(format!("{}: only outputs have `depends`", v.name));
         }
     }
     let _ = writeln!(x, "    </Outputs>");
@@ -910,6 +959,8 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
                 )),
             };
             let _ = writeln!(r, "fn get_{}(p: &Params) -> Value {{\n    {body}\n}}", v.vr);
+        } else if v.causality == "input" {
+            // inputs are read and written by the instance (src/fmi2/instance.rs)
         } else {
             let out = v.out.as_deref().unwrap_or("");
             let (body, uses_model) = match (out, v.slot) {
@@ -945,7 +996,13 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
             Some(Start::Boolean(x)) => format!("Some(Value::Boolean({x}))"),
             None => "None".into(),
         };
-        let access = if v.causality == "parameter" {
+        let access = if v.causality == "input" {
+            let slot = match v.input.as_deref() {
+                Some("brake_pedal") => "InputSlot::BrakePedal",
+                _ => "InputSlot::TmCmd",
+            };
+            format!("Access::Input {{ slot: {slot} }}")
+        } else if v.causality == "parameter" {
             let conv = match v.conv.as_str() {
                 "" => "Conv::Same",
                 "kmh" => "Conv::KmhToMps",
@@ -970,7 +1027,11 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
             v.name,
             v.vr,
             v.ty,
-            if v.causality == "parameter" { "Parameter" } else { "Output" },
+            match v.causality.as_str() {
+                "parameter" => "Parameter",
+                "input" => "Input",
+                _ => "Output",
+            },
             v.unit.as_deref().unwrap_or(""),
             v.display_unit.as_deref().unwrap_or(""),
             opt(v.min),
@@ -1039,6 +1100,11 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
                 esc(&key)
             );
         } else {
+            let description = if v.causality == "input" {
+                format!("(input) {}", v.description)
+            } else {
+                v.description.clone()
+            };
             let _ = writeln!(
                 outputs,
                 "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -1046,7 +1112,7 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
                 v.vr,
                 v.ty,
                 esc(&unit),
-                esc(&v.description)
+                esc(&description)
             );
         }
     }

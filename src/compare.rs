@@ -91,7 +91,10 @@ pub fn shaper_profiles(p: &Params) -> Vec<(String, Params)> {
         f(&mut q);
         q
     };
-    v.push(("Conventional (step, then T_reg)".to_string(), with(&|q| q.shaper = ShaperKind::Conventional)));
+    v.push((
+        "Conventional (step, then T_reg)".to_string(),
+        with(&|q| q.shaper = ShaperKind::Conventional),
+    ));
     v.push((
         "TS-RBM reference cubic dt = 0.09 s".into(),
         with(&|q| {
@@ -182,8 +185,18 @@ pub fn table_markdown(rows: &[Row], compliant: bool) -> String {
     for (i, r) in rows.iter().enumerate() {
         let m = &r.m;
         let c = &r.c;
-        let cell = |v: f64, d: f64| if i == 0 { f3(v) } else { format!("{} ({})", f3(v), pct(d)) };
-        let dv2 = if compliant { m.speed_fluct_fd_slipcorr_kmh } else { m.speed_fluct_fd_kmh };
+        let cell = |v: f64, d: f64| {
+            if i == 0 {
+                f3(v)
+            } else {
+                format!("{} ({})", f3(v), pct(d))
+            }
+        };
+        let dv2 = if compliant {
+            m.speed_fluct_fd_slipcorr_kmh
+        } else {
+            m.speed_fluct_fd_kmh
+        };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {:.3} |",
@@ -197,7 +210,11 @@ pub fn table_markdown(rows: &[Row], compliant: bool) -> String {
             cell(m.speed_fluct_kmh, c.speed_pct),
             f3(dv2),
             m.t_track,
-            if m.t_lash.is_finite() { format!("{:.4}", m.t_lash) } else { "never".into() },
+            if m.t_lash.is_finite() {
+                format!("{:.4}", m.t_lash)
+            } else {
+                "never".into()
+            },
             cell(m.e_regen_kj, c.e_regen_pct),
             r.j
         );
@@ -262,9 +279,20 @@ fn series(rec: &[Outputs], p: &Params) -> Vec<[f64; 9]> {
         let lo = i.saturating_sub(stride / 2);
         let hi = (i + stride / 2).min(rec.len());
         let bin = &rec[lo..hi];
-        let rms = (bin.iter().map(|x| x.a_rp * x.a_rp).sum::<f64>() / bin.len().max(1) as f64).sqrt();
+        let rms =
+            (bin.iter().map(|x| x.a_rp * x.a_rp).sum::<f64>() / bin.len().max(1) as f64).sqrt();
         let peak = bin.iter().map(|x| x.a_rp.abs()).fold(0.0, f64::max);
-        out.push([o.t, 3.6 * (o.v - o.v_ref), o.a, o.jerk, lp10[i], rms, peak, o.t_m, o.t_hyd]);
+        out.push([
+            o.t,
+            3.6 * (o.v - o.v_ref),
+            o.a,
+            o.jerk,
+            lp10[i],
+            rms,
+            peak,
+            o.t_m,
+            o.t_hyd,
+        ]);
     }
     out
 }
@@ -275,7 +303,16 @@ fn write(dir: &Path, name: &str, text: &str) -> Result<(), String> {
 }
 
 fn series_csv(cases: &[(String, Vec<[f64; 9]>)]) -> String {
-    let cols = ["dv_kmh", "a", "jerk", "jerk_lp10", "a_rp_binrms", "a_rp_envelope", "T_m", "T_hyd"];
+    let cols = [
+        "dv_kmh",
+        "a",
+        "jerk",
+        "jerk_lp10",
+        "a_rp_binrms",
+        "a_rp_envelope",
+        "T_m",
+        "T_hyd",
+    ];
     let mut s = String::from("time");
     for (n, _) in cases {
         for c in cols {
@@ -313,14 +350,26 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
     let mut reports: Vec<OptimumReport> = Vec::new();
     for path in &o.optima {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let r: OptimumReport = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let r: OptimumReport =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         reports.push(r);
     }
     for set in o.sets.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let compliant = set == "compliant";
         let base = set_params(set);
-        log(&format!("[{:.0} s] {set}: Table 3 profiles", start.elapsed().as_secs_f64()));
-        let _ = writeln!(md, "## {} set\n", if compliant { "Compliant-driveline (§15)" } else { "Paper (§11)" });
+        log(&format!(
+            "[{:.0} s] {set}: Table 3 profiles",
+            start.elapsed().as_secs_f64()
+        ));
+        let _ = writeln!(
+            md,
+            "## {} set\n",
+            if compliant {
+                "Compliant-driveline (§15)"
+            } else {
+                "Paper (§11)"
+            }
+        );
         // ---- GA optimum (cubic, §15.7) on this set, and with hydraulic fill + energy floor
         let mut optima: Vec<(String, Params, Option<OptimumReport>)> = Vec::new();
         if !o.skip_ga {
@@ -349,13 +398,24 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
                 log(&format!(
                     "[{:.0} s] {set}: GA cubic {pop} x {gens}{}",
                     start.elapsed().as_secs_f64(),
-                    if fill { " (hydraulic fill, E_regen >= 95 %)" } else { "" }
+                    if fill {
+                        " (hydraulic fill, E_regen >= 95 %)"
+                    } else {
+                        ""
+                    }
                 ));
-                let rep = report::optimize_shaper(&p, default_space(ShaperKind::Tsrbm), &opts, |_| {}).map_err(|e| e.to_string())?;
+                let rep =
+                    report::optimize_shaper(&p, default_space(ShaperKind::Tsrbm), &opts, |_| {})
+                        .map_err(|e| e.to_string())?;
                 let js = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
-                write(dir, &format!("ga_{set}{}.json", if fill { "_fill" } else { "" }), &js)?;
+                write(
+                    dir,
+                    &format!("ga_{set}{}.json", if fill { "_fill" } else { "" }),
+                    &js,
+                )?;
                 let q = params_from_report(&rep)?;
-                let name = format!(
+                let name =
+                    format!(
                     "GA cubic ({pop} x {gens}, seed {}){}: dt = {:.4} s, u0 = {:.3}, u1 = {:.3}",
                     o.seed,
                     if fill { " + hydraulic fill, E >= 95 %" } else { "" },
@@ -368,7 +428,11 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
         }
         for r in reports.iter().filter(|r| r.base == set) {
             let q = params_from_report(r)?;
-            let vars: Vec<String> = r.variables.iter().map(|(k, v)| format!("{k} = {v:.4}")).collect();
+            let vars: Vec<String> = r
+                .variables
+                .iter()
+                .map(|(k, v)| format!("{k} = {v:.4}"))
+                .collect();
             optima.push((
                 format!(
                     "optimum {} ({}x{}){}: {}",
@@ -399,7 +463,11 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
             let _ = writeln!(
                 md,
                 "### Table 3 layout{} ({set} set)\n",
-                if fill { ", every profile with hydraulic fill" } else { "" }
+                if fill {
+                    ", every profile with hydraulic fill"
+                } else {
+                    ""
+                }
             );
             md.push_str(&table_markdown(&rows, compliant));
             if !fill {
@@ -409,34 +477,67 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
                 );
             }
             md.push('\n');
-            write(dir, &format!("table3_{set}{}.csv", if fill { "_fill" } else { "" }), &table_csv(&rows))?;
+            write(
+                dir,
+                &format!("table3_{set}{}.csv", if fill { "_fill" } else { "" }),
+                &table_csv(&rows),
+            )?;
             if !fill {
                 summarize_goal(&mut md, &rows, &optima, compliant);
             }
         }
         // ---- Table 2 sensitivity
-        log(&format!("[{:.0} s] {set}: Table 2 sensitivity", start.elapsed().as_secs_f64()));
+        log(&format!(
+            "[{:.0} s] {set}: Table 2 sensitivity",
+            start.elapsed().as_secs_f64()
+        ));
         sensitivity(&mut md, dir, set, &base, rtol, jobs)?;
         // ---- distributions
-        log(&format!("[{:.0} s] {set}: distributions", start.elapsed().as_secs_f64()));
+        log(&format!(
+            "[{:.0} s] {set}: distributions",
+            start.elapsed().as_secs_f64()
+        ));
         distributions(&mut md, dir, set, &base, rtol, jobs)?;
         // ---- backlash sweep
-        log(&format!("[{:.0} s] {set}: backlash sweep", start.elapsed().as_secs_f64()));
-        let factors: Vec<f64> = if o.quick { vec![0.5, 1.0, 2.0] } else { vec![0.2, 0.5, 1.0, 1.5, 2.0] };
+        log(&format!(
+            "[{:.0} s] {set}: backlash sweep",
+            start.elapsed().as_secs_f64()
+        ));
+        let factors: Vec<f64> = if o.quick {
+            vec![0.5, 1.0, 2.0]
+        } else {
+            vec![0.2, 0.5, 1.0, 1.5, 2.0]
+        };
         backlash_sweep(&mut md, dir, set, &base, &factors, rtol, jobs)?;
         // ---- robustness of the optimum
         if let Some((name, q, _)) = optima.first() {
-            log(&format!("[{:.0} s] {set}: robustness", start.elapsed().as_secs_f64()));
-            let grid: Vec<f64> = if o.quick { vec![0.5, 1.5] } else { vec![0.5, 1.0, 1.5] };
+            log(&format!(
+                "[{:.0} s] {set}: robustness",
+                start.elapsed().as_secs_f64()
+            ));
+            let grid: Vec<f64> = if o.quick {
+                vec![0.5, 1.5]
+            } else {
+                vec![0.5, 1.0, 1.5]
+            };
             robustness(&mut md, dir, set, name, q, &grid, rtol, jobs)?;
         }
     }
-    let _ = writeln!(md, "\nTotal wall time {:.1} s ({jobs} threads).", start.elapsed().as_secs_f64());
+    let _ = writeln!(
+        md,
+        "\nTotal wall time {:.1} s ({jobs} threads).",
+        start.elapsed().as_secs_f64()
+    );
     write(dir, "compare.md", &md)?;
     Ok(md)
 }
 
-fn summarize_goal(md: &mut String, rows: &[Row], optima: &[(String, Params, Option<OptimumReport>)], compliant: bool) {
+fn summarize_goal(
+    md: &mut String,
+    rows: &[Row],
+    optima: &[(String, Params, Option<OptimumReport>)],
+    compliant: bool,
+) {
     if !compliant {
         return;
     }
@@ -469,7 +570,14 @@ fn summarize_goal(md: &mut String, rows: &[Row], optima: &[(String, Params, Opti
 /// paper's Fig. 22 shapes are not given), change rates (reductions, positive = better) of the
 /// peak jerk and of RMS a_rp against Conventional, their sums, and the inverse-sensitivity
 /// weights κ1 = S_arp/(S_jerk + S_arp), κ2 = S_jerk/(S_jerk + S_arp).
-fn sensitivity(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f64, jobs: usize) -> Result<(), String> {
+fn sensitivity(
+    md: &mut String,
+    dir: &Path,
+    set: &str,
+    base: &Params,
+    rtol: f64,
+    jobs: usize,
+) -> Result<(), String> {
     let mut profiles = vec![("Conventional".to_string(), {
         let mut q = base.clone();
         q.shaper = ShaperKind::Conventional;
@@ -499,19 +607,40 @@ fn sensitivity(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f64,
     let mut sums = [0.0; 4];
     let mut csv = String::from("curve,jerk_raw,rate_jerk_raw,jerk_lp10,rate_jerk_lp10,arp_paper,rate_arp_paper,arp_long,rate_arp_long\n");
     for r in &rows[1..] {
-        let rates = [-r.c.jerk_raw_pct, -r.c.jerk_lp10_pct, -r.c.arp_paper_pct, -r.c.arp_long_pct];
+        let rates = [
+            -r.c.jerk_raw_pct,
+            -r.c.jerk_lp10_pct,
+            -r.c.arp_paper_pct,
+            -r.c.arp_long_pct,
+        ];
         for (s, x) in sums.iter_mut().zip(rates) {
             *s += x / 100.0;
         }
         let _ = writeln!(
             md,
             "| {} | {:.3} | {:.1} % | {:.3} | {:.1} % | {:.3} | {:.1} % | {:.3} | {:.1} % |",
-            r.name, r.m.jerk_peak_raw, rates[0], r.m.jerk_peak_filt, rates[1], r.m.arp_rms_paper, rates[2], r.m.arp_rms_long, rates[3]
+            r.name,
+            r.m.jerk_peak_raw,
+            rates[0],
+            r.m.jerk_peak_filt,
+            rates[1],
+            r.m.arp_rms_paper,
+            rates[2],
+            r.m.arp_rms_long,
+            rates[3]
         );
         let _ = writeln!(
             csv,
             "\"{}\",{},{},{},{},{},{},{},{}",
-            r.name, r.m.jerk_peak_raw, rates[0], r.m.jerk_peak_filt, rates[1], r.m.arp_rms_paper, rates[2], r.m.arp_rms_long, rates[3]
+            r.name,
+            r.m.jerk_peak_raw,
+            rates[0],
+            r.m.jerk_peak_filt,
+            rates[1],
+            r.m.arp_rms_paper,
+            rates[2],
+            r.m.arp_rms_long,
+            rates[3]
         );
     }
     let _ = writeln!(
@@ -527,13 +656,32 @@ fn sensitivity(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f64,
         }
     };
     let _ = writeln!(md, "[W21]: sums 1.42 (jerk) and 0.75 (a_rp) → κ1 = 0.35, κ2 = 0.65. Ours, with the same inverse-sensitivity normalisation:\n");
-    let _ = writeln!(md, "* raw jerk and the paper's a_rp window [0.20, 0.22] s: {}", kappa(sums[0], sums[2]));
-    let _ = writeln!(md, "* raw jerk and the long a_rp window: {}", kappa(sums[0], sums[3]));
-    let _ = writeln!(md, "* 10 Hz jerk and the long a_rp window: {}\n", kappa(sums[1], sums[3]));
+    let _ = writeln!(
+        md,
+        "* raw jerk and the paper's a_rp window [0.20, 0.22] s: {}",
+        kappa(sums[0], sums[2])
+    );
+    let _ = writeln!(
+        md,
+        "* raw jerk and the long a_rp window: {}",
+        kappa(sums[0], sums[3])
+    );
+    let _ = writeln!(
+        md,
+        "* 10 Hz jerk and the long a_rp window: {}\n",
+        kappa(sums[1], sums[3])
+    );
     write(dir, &format!("table2_{set}.csv"), &csv)
 }
 
-fn distributions(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f64, jobs: usize) -> Result<(), String> {
+fn distributions(
+    md: &mut String,
+    dir: &Path,
+    set: &str,
+    base: &Params,
+    rtol: f64,
+    jobs: usize,
+) -> Result<(), String> {
     let mut profiles = Vec::new();
     for d in [Distribution::HdBd, Distribution::EqBd, Distribution::EcBd] {
         for k in [ShaperKind::Conventional, ShaperKind::Tsrbm] {
@@ -545,9 +693,14 @@ fn distributions(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f6
             profiles.push((format!("{}_{}", d.name(), k.name()), q));
         }
     }
-    let res = par_map(&profiles, jobs, |(_, p)| full_run(p, rtol).map(|(rec, m)| (series(&rec, p), m)));
+    let res = par_map(&profiles, jobs, |(_, p)| {
+        full_run(p, rtol).map(|(rec, m)| (series(&rec, p), m))
+    });
     let mut cases = Vec::new();
-    let _ = writeln!(md, "### Braking distributions (Figs. 13–17 data: `distributions_{set}.csv`)\n");
+    let _ = writeln!(
+        md,
+        "### Braking distributions (Figs. 13–17 data: `distributions_{set}.csv`)\n"
+    );
     let _ = writeln!(md, "| case | jerk raw | jerk LP10 | a_rp paper window | a_rp long | dv body [km/h] | E_regen [kJ] |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for (r, (n, _)) in res.into_iter().zip(&profiles) {
@@ -555,16 +708,33 @@ fn distributions(md: &mut String, dir: &Path, set: &str, base: &Params, rtol: f6
         let _ = writeln!(
             md,
             "| {n} | {:.3} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} |",
-            m.jerk_peak_raw, m.jerk_peak_filt, m.arp_rms_paper, m.arp_rms_long, m.speed_fluct_kmh, m.e_regen_kj
+            m.jerk_peak_raw,
+            m.jerk_peak_filt,
+            m.arp_rms_paper,
+            m.arp_rms_long,
+            m.speed_fluct_kmh,
+            m.e_regen_kj
         );
         cases.push((n.clone(), s));
     }
     md.push('\n');
-    write(dir, &format!("distributions_{set}.csv"), &series_csv(&cases))
+    write(
+        dir,
+        &format!("distributions_{set}.csv"),
+        &series_csv(&cases),
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
-fn backlash_sweep(md: &mut String, dir: &Path, set: &str, base: &Params, factors: &[f64], rtol: f64, jobs: usize) -> Result<(), String> {
+fn backlash_sweep(
+    md: &mut String,
+    dir: &Path,
+    set: &str,
+    base: &Params,
+    factors: &[f64],
+    rtol: f64,
+    jobs: usize,
+) -> Result<(), String> {
     let mut profiles = Vec::new();
     for &f in factors {
         for k in [ShaperKind::Conventional, ShaperKind::Tsrbm] {
@@ -573,18 +743,30 @@ fn backlash_sweep(md: &mut String, dir: &Path, set: &str, base: &Params, factors
             q.shaper = k;
             q.ts_form = CubicForm::Smooth;
             q.ts_delta_t_s = 0.09;
-            profiles.push((format!("jbn{:.3}mm_{}", q.backlash_normal_total_mm, k.name()), q));
+            profiles.push((
+                format!("jbn{:.3}mm_{}", q.backlash_normal_total_mm, k.name()),
+                q,
+            ));
         }
     }
-    let res = par_map(&profiles, jobs, |(_, p)| full_run(p, rtol).map(|(rec, m)| (series(&rec, p), m)));
-    let _ = writeln!(md, "### Backlash sweep (Figs. 18–20 data: `backlash_sweep_{set}.csv`)\n");
+    let res = par_map(&profiles, jobs, |(_, p)| {
+        full_run(p, rtol).map(|(rec, m)| (series(&rec, p), m))
+    });
+    let _ = writeln!(
+        md,
+        "### Backlash sweep (Figs. 18–20 data: `backlash_sweep_{set}.csv`)\n"
+    );
     let _ = writeln!(md, "| j_bn [mm] | profile | jerk raw | jerk LP10 | a_rp paper window | a_rp long | max a_rp envelope | dv body [km/h] | t_lash [s] |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let mut cases = Vec::new();
     let mut summary = String::from("jbn_mm,profile,jerk_raw,jerk_lp10,arp_paper,arp_long,arp_envelope_max,speed_fluct_kmh,t_lash_s\n");
     for (r, (n, q)) in res.into_iter().zip(&profiles) {
         let (s, m) = r.map_err(|e| format!("{n}: {e}"))?;
-        let env = s.iter().filter(|x| x[0] >= q.transition_time_s).map(|x| x[6]).fold(0.0, f64::max);
+        let env = s
+            .iter()
+            .filter(|x| x[0] >= q.transition_time_s)
+            .map(|x| x[6])
+            .fold(0.0, f64::max);
         let _ = writeln!(
             md,
             "| {:.4} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} | {:.4} | {:.4} |",
@@ -614,12 +796,25 @@ fn backlash_sweep(md: &mut String, dir: &Path, set: &str, base: &Params, factors
         cases.push((n.clone(), s));
     }
     md.push('\n');
-    write(dir, &format!("backlash_sweep_{set}.csv"), &series_csv(&cases))?;
+    write(
+        dir,
+        &format!("backlash_sweep_{set}.csv"),
+        &series_csv(&cases),
+    )?;
     write(dir, &format!("backlash_summary_{set}.csv"), &summary)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn robustness(md: &mut String, dir: &Path, set: &str, name: &str, opt: &Params, grid: &[f64], rtol: f64, jobs: usize) -> Result<(), String> {
+fn robustness(
+    md: &mut String,
+    dir: &Path,
+    set: &str,
+    name: &str,
+    opt: &Params,
+    grid: &[f64],
+    rtol: f64,
+    jobs: usize,
+) -> Result<(), String> {
     let mut profiles = Vec::new();
     for &fb in grid {
         for &fk in grid {
@@ -660,7 +855,14 @@ fn robustness(md: &mut String, dir: &Path, set: &str, name: &str, opt: &Params, 
         let _ = writeln!(
             csv,
             "{fb},{fk},{j},{},{},{},{},{},{},{},{}",
-            c.jerk_raw_pct, c.arp_long_pct, c.e_regen_pct, ro.t_lash, ro.jerk_peak_raw, ro.arp_rms_long, rc.jerk_peak_raw, rc.arp_rms_long
+            c.jerk_raw_pct,
+            c.arp_long_pct,
+            c.e_regen_pct,
+            ro.t_lash,
+            ro.jerk_peak_raw,
+            ro.arp_rms_long,
+            rc.jerk_peak_raw,
+            rc.arp_rms_long
         );
     }
     md.push('\n');

@@ -115,7 +115,7 @@ pub enum ShaperKind {
     /// Zero-vibration (ZV/ZVD) input-shaped ramp at the first driveline mode (§10, §15.5).
     InputShaped,
     /// External: the motor-torque command comes from outside (FMU input `T_m_cmd`, src/inputs.rs);
-    /// the motor envelope still applies. Without an input it is held at T_md.
+    /// the motor envelope still applies. Until an input is set (core use) it acts as `Conventional`.
     External,
 }
 
@@ -166,8 +166,9 @@ impl ShaperKind {
 }
 
 /// How the two-stage backlash-traversal shaper detects that the lash has been crossed
-/// (spec §15.8; [`crate::shaper::TwoStage`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// (spec §15.8; [`crate::shaper::TwoStage`]). In a TOML file a name (`"model"`, `"speed"`,
+/// `"time"`) or the FMI integer code (0, 1, 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LashDetection {
     /// Model-internal: every sun mesh in coast-flank contact, δ_sn < −Δb (what the reference used).
@@ -176,6 +177,36 @@ pub enum LashDetection {
     Speed,
     /// Open loop: hold for a fixed time `lash_hold_time_s`.
     Time,
+}
+
+impl<'de> Deserialize<'de> for LashDetection {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = LashDetection;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("\"model\", \"speed\", \"time\" or the code 0, 1, 2")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<LashDetection, E> {
+                match v {
+                    "model" => Ok(LashDetection::Model),
+                    "speed" => Ok(LashDetection::Speed),
+                    "time" => Ok(LashDetection::Time),
+                    _ => Err(E::custom(format!("unknown lash detection {v:?}: allowed \"model\", \"speed\", \"time\""))),
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<LashDetection, E> {
+                i32::try_from(v)
+                    .ok()
+                    .and_then(LashDetection::from_code)
+                    .ok_or_else(|| E::custom(format!("lash detection code {v}: allowed 0 = model, 1 = speed, 2 = time")))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<LashDetection, E> {
+                self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl LashDetection {
@@ -940,6 +971,20 @@ mod tests {
         assert_eq!(p.distribution_case, Distribution::HdBd);
         p.set_from_str("shaper", "tsrbm").unwrap();
         assert_eq!(p.shaper, ShaperKind::Tsrbm);
+        p.set_from_str("shaper", "two_stage").unwrap();
+        assert_eq!(p.shaper, ShaperKind::TwoStage);
+        p.set_from_str("lash_detection", "speed").unwrap();
+        assert_eq!(p.lash_detection, LashDetection::Speed);
+        p.set("lash_detection", toml::Value::Integer(2)).unwrap();
+        assert_eq!(p.lash_detection, LashDetection::Time);
+        assert!(p.set("lash_detection", toml::Value::Integer(3)).is_err());
+        p.set_from_str("zv_order", "2").unwrap();
+        assert!(p.set_from_str("zv_order", "3").is_err());
+        p.set_from_str("hydraulic_fill", "true").unwrap();
+        assert!(p.hydraulic_fill);
+        for k in ShaperKind::ALL {
+            assert_eq!(ShaperKind::from_code(k.code()), Some(k));
+        }
 
         let e = p.set_from_str("n_planets", "9").unwrap_err();
         assert!(e.to_string().contains("n_planets") && e.to_string().contains("1..8"), "{e}");

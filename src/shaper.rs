@@ -52,20 +52,27 @@ impl Cubic {
         let c3 = s0;
         let c2 = (3.0 * d - (2.0 * s0 + s1) * dt) / (dt * dt);
         let c1 = (-2.0 * d + (s0 + s1) * dt) / (dt * dt * dt);
-        Cubic { c: [c1, c2, c3, f0], dt }
+        Cubic {
+            c: [c1, c2, c3, f0],
+            dt,
+        }
     }
 
     /// f(τ) and f'(τ).
     #[inline]
     pub fn eval(&self, tau: f64) -> (f64, f64) {
         let [c1, c2, c3, c4] = self.c;
-        (((c1 * tau + c2) * tau + c3) * tau + c4, (3.0 * c1 * tau + 2.0 * c2) * tau + c3)
+        (
+            ((c1 * tau + c2) * tau + c3) * tau + c4,
+            (3.0 * c1 * tau + 2.0 * c2) * tau + c3,
+        )
     }
 
     /// Whether f is non-increasing on [0, Δt] (spec §7 constraint 4), checked on 65 points.
     pub fn is_monotone_nonincreasing(&self) -> bool {
         let n = 64;
-        (0..=n).all(|i| self.eval(self.dt * i as f64 / n as f64).1 <= 1e-9 * (1.0 + self.c[2].abs()))
+        (0..=n)
+            .all(|i| self.eval(self.dt * i as f64 / n as f64).1 <= 1e-9 * (1.0 + self.c[2].abs()))
     }
 }
 
@@ -226,7 +233,10 @@ impl InputShaped {
         let half = PI / wd;
         if order >= 2 {
             let s = (1.0 + k) * (1.0 + k);
-            (vec![1.0 / s, 2.0 * k / s, k * k / s], vec![0.0, half, 2.0 * half])
+            (
+                vec![1.0 / s, 2.0 * k / s, k * k / s],
+                vec![0.0, half, 2.0 * half],
+            )
         } else {
             (vec![1.0 / (1.0 + k), k / (1.0 + k)], vec![0.0, half])
         }
@@ -324,7 +334,10 @@ pub fn first_driveline_mode(p: &Params) -> Option<(f64, f64)> {
     let mut q = p.clone();
     q.shaper = ShaperKind::Conventional;
     let modes = crate::modes::damped_modes(&q).ok()?;
-    modes.iter().find(|m| m.f_hz > 0.1).map(|m| (m.f_hz, m.zeta))
+    modes
+        .iter()
+        .find(|m| m.f_hz > 0.1)
+        .map(|m| (m.f_hz, m.zeta))
 }
 
 impl Shaper {
@@ -356,7 +369,11 @@ impl Shaper {
                 let (v, w) = command_at_start(p);
                 let reg0 = v.braking(t0, t0, w).t_reg;
                 let st = DiscreteState {
-                    mode: if reg0 == t_md { Mode::Tracking } else { Mode::Limited },
+                    mode: if reg0 == t_md {
+                        Mode::Tracking
+                    } else {
+                        Mode::Limited
+                    },
                     t_anchor: t0,
                     torque_anchor: t_md,
                     dir: if reg0 < t_md { -1.0 } else { 1.0 },
@@ -474,7 +491,15 @@ impl Shaper {
     /// `t_md` is the MD torque, `t_reg`/`dt_reg` the regenerative command and its rate.
     /// (The input-shaped ramp needs the command at earlier times: [`Model::shaper_torque`].)
     #[inline]
-    pub fn command(&self, t: f64, t_branch: f64, t0: f64, t_md: f64, t_reg: f64, dt_reg: f64) -> (f64, f64) {
+    pub fn command(
+        &self,
+        t: f64,
+        t_branch: f64,
+        t0: f64,
+        t_md: f64,
+        t_reg: f64,
+        dt_reg: f64,
+    ) -> (f64, f64) {
         if t_branch < t0 {
             return (t_md, 0.0);
         }
@@ -546,7 +571,10 @@ impl Shaper {
         }
         match self {
             Shaper::RateLimit(r) => match r.state.mode {
-                Mode::Tracking => ([Condition::CommandRateAbove(r.rate), Condition::MeetsCommand], 1),
+                Mode::Tracking => (
+                    [Condition::CommandRateAbove(r.rate), Condition::MeetsCommand],
+                    1,
+                ),
                 _ => (none, 1),
             },
             Shaper::TwoStage(w) => {
@@ -554,7 +582,9 @@ impl Shaper {
                 let detecting = matches!(s.mode, Mode::Ramp1 | Mode::Hold) && s.t_detect.is_none();
                 let det = match w.detection {
                     LashDetection::Model => Some(Condition::CoastContact),
-                    LashDetection::Speed if s.armed => Some(Condition::SlipAbove(0.5 * w.speed_threshold)),
+                    LashDetection::Speed if s.armed => {
+                        Some(Condition::SlipAbove(0.5 * w.speed_threshold))
+                    }
                     LashDetection::Speed => Some(Condition::SlipBelow(w.speed_threshold)),
                     LashDetection::Time => None,
                 };
@@ -650,7 +680,9 @@ impl Shaper {
             Shaper::TwoStage(w) => match (w.state.mode, c) {
                 (Mode::Ramp2, Condition::MeetsCommand) => w.state.mode = Mode::Tracking,
                 (_, Condition::SlipBelow(_)) => w.state.armed = true,
-                (Mode::Ramp1, Condition::CoastContact | Condition::SlipAbove(_)) => w.state.t_detect = Some(t),
+                (Mode::Ramp1, Condition::CoastContact | Condition::SlipAbove(_)) => {
+                    w.state.t_detect = Some(t)
+                }
                 (Mode::Hold, Condition::CoastContact | Condition::SlipAbove(_)) => {
                     w.state.t_detect = Some(t);
                     if w.delay > 0.0 {
@@ -670,7 +702,10 @@ impl Shaper {
 /// The ramp line of a mode: torque_anchor + dir · rate · (t − t_anchor), and its slope.
 #[inline]
 fn line(s: &DiscreteState, rate: f64, t: f64) -> (f64, f64) {
-    (s.torque_anchor + s.dir * rate * (t - s.t_anchor), s.dir * rate)
+    (
+        s.torque_anchor + s.dir * rate * (t - s.t_anchor),
+        s.dir * rate,
+    )
 }
 
 fn start_ramp2(w: &mut TwoStage, t: f64, s: &Signals) {
@@ -811,7 +846,9 @@ mod tests {
         // ZVD is more robust to a frequency error than ZV (flat residual curve)
         let (a1, t1) = InputShaped::design(1, 7.0, 0.27);
         let (a2, t2) = InputShaped::design(2, 7.0, 0.27);
-        assert!(InputShaped::residual(&a2, &t2, 8.0, 0.27) < InputShaped::residual(&a1, &t1, 8.0, 0.27));
+        assert!(
+            InputShaped::residual(&a2, &t2, 8.0, 0.27) < InputShaped::residual(&a1, &t1, 8.0, 0.27)
+        );
         // ZV half period at 7 Hz, ζ = 0: 1/14 s
         assert!((t1[1] - 0.5 / (7.0 * (1.0f64 - 0.27 * 0.27).sqrt())).abs() < 1e-12);
     }
@@ -838,7 +875,13 @@ mod tests {
         s.on_condition(Condition::CoastContact, 0.27, &sig);
         assert_eq!(s.discrete().unwrap().mode, Mode::Delay);
         assert!((s.next_time_switch().unwrap() - 0.28).abs() < 1e-12);
-        s.on_time(0.28, &Signals { t_reg: -20.0, ..sig });
+        s.on_time(
+            0.28,
+            &Signals {
+                t_reg: -20.0,
+                ..sig
+            },
+        );
         let d = *s.discrete().unwrap();
         assert_eq!((d.mode, d.dir), (Mode::Ramp2, -1.0));
         s.set_discrete(None);

@@ -136,6 +136,9 @@ pub struct SimState {
     /// Discrete state of a stateful shaper (src/shaper.rs); `None` = none, or its initial state.
     #[serde(default)]
     pub shaper: Option<DiscreteState>,
+    /// Outside inputs in force (src/inputs.rs); default none.
+    #[serde(default)]
+    pub inputs: crate::inputs::Inputs,
 }
 
 /// A segment plus the conditions of the shaper's current mode as extra event functions
@@ -473,7 +476,43 @@ impl Simulation {
             y: self.y.clone(),
             solver: self.solver.save_state(),
             shaper: self.model.shaper.discrete().copied(),
+            inputs: self.inputs(),
         }
+    }
+
+    /// Outside inputs in force (src/inputs.rs).
+    pub fn inputs(&self) -> crate::inputs::Inputs {
+        crate::inputs::Inputs {
+            brake_pedal: self.model.vehicle.pedal_input,
+            t_m_cmd: self.model.t_m_input,
+        }
+    }
+
+    /// Sets the outside inputs (each `None` = switched off: the internal scenario). A change
+    /// restarts the integrator (the inputs are only piecewise smooth at communication points).
+    pub fn set_inputs(&mut self, inputs: crate::inputs::Inputs) -> Result<(), SimError> {
+        let ok = |r: &Option<crate::inputs::Ramp>| {
+            r.is_none_or(|r| r.t_ref.is_finite() && r.value.is_finite() && r.rate.is_finite())
+        };
+        if !ok(&inputs.brake_pedal) || !ok(&inputs.t_m_cmd) {
+            return Err(SimError::BadState(format!("non-finite input {inputs:?}")));
+        }
+        // the same line re-anchored (e.g. at the next communication point) is no change
+        let t = self.t;
+        let same = |a: &Option<crate::inputs::Ramp>, b: &Option<crate::inputs::Ramp>| match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => a.at(t) == b.at(t),
+            _ => false,
+        };
+        let old = self.inputs();
+        if !same(&inputs.brake_pedal, &old.brake_pedal) || !same(&inputs.t_m_cmd, &old.t_m_cmd) {
+            self.solver.reset();
+        }
+        {
+            self.model.vehicle.pedal_input = inputs.brake_pedal;
+            self.model.t_m_input = inputs.t_m_cmd;
+        }
+        Ok(())
     }
 
     /// Restores a snapshot taken from a simulation of the same model.
@@ -492,6 +531,8 @@ impl Simulation {
         self.t = s.t;
         self.y.copy_from_slice(&s.y);
         self.model.shaper.set_discrete(s.shaper);
+        self.model.vehicle.pedal_input = s.inputs.brake_pedal;
+        self.model.t_m_input = s.inputs.t_m_cmd;
         Ok(())
     }
 }

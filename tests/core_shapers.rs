@@ -39,30 +39,58 @@ fn rate_limit_slope_never_exceeded() {
         let t0 = p.transition_time_s;
         let post: Vec<&Outputs> = after(&rec, t0).collect();
         assert!((post[0].t - t0).abs() < 1e-12);
-        assert!((post[0].t_m - t_md).abs() < 1e-9, "continuity at t0: {}", post[0].t_m);
+        assert!(
+            (post[0].t_m - t_md).abs() < 1e-9,
+            "continuity at t0: {}",
+            post[0].t_m
+        );
         let mut max_rate: f64 = 0.0;
         for w in post.windows(2) {
             max_rate = max_rate.max((w[1].t_m - w[0].t_m).abs() / (w[1].t - w[0].t));
         }
-        assert!(max_rate <= rate * (1.0 + 1e-6), "R = {rate}: max slope {max_rate}");
+        assert!(
+            max_rate <= rate * (1.0 + 1e-6),
+            "R = {rate}: max slope {max_rate}"
+        );
         assert!(max_rate >= 0.99 * rate, "the limit is used: {max_rate}");
-        assert!(post.iter().all(|o| o.t_m >= o.t_reg - 1e-6), "never more regeneration than demanded");
+        assert!(
+            post.iter().all(|o| o.t_m >= o.t_reg - 1e-6),
+            "never more regeneration than demanded"
+        );
         let last = rec.last().unwrap();
-        assert!((last.t_m - last.t_reg).abs() < 1e-9, "tracks T_reg at the end");
+        assert!(
+            (last.t_m - last.t_reg).abs() < 1e-9,
+            "tracks T_reg at the end"
+        );
         // first meeting, then (R = 260 only) a fall-back onto the limited line
-        let meet = post.iter().position(|o| (o.t_m - o.t_reg).abs() < 1e-9).unwrap();
-        let lag_after = post[meet..].iter().map(|o| o.t_m - o.t_reg).fold(0.0, f64::max);
+        let meet = post
+            .iter()
+            .position(|o| (o.t_m - o.t_reg).abs() < 1e-9)
+            .unwrap();
+        let lag_after = post[meet..]
+            .iter()
+            .map(|o| o.t_m - o.t_reg)
+            .fold(0.0, f64::max);
         if rate < 288.0 {
-            assert!(lag_after > 0.05, "R = {rate}: limited again after meeting T_reg ({lag_after})");
+            assert!(
+                lag_after > 0.05,
+                "R = {rate}: limited again after meeting T_reg ({lag_after})"
+            );
         } else {
-            assert!(lag_after < 1e-6, "R = {rate}: tracks after meeting ({lag_after})");
+            assert!(
+                lag_after < 1e-6,
+                "R = {rate}: tracks after meeting ({lag_after})"
+            );
         }
     }
 }
 
 /// End of the hold: the first sample after the hold began with T_m below the hold torque.
 fn hold_interval(rec: &[Outputs], hold: f64, t0: f64) -> (f64, f64) {
-    let start = after(rec, t0).find(|o| (o.t_m - hold).abs() < 1e-9).unwrap().t;
+    let start = after(rec, t0)
+        .find(|o| (o.t_m - hold).abs() < 1e-9)
+        .unwrap()
+        .t;
     let end = after(rec, start).find(|o| o.t_m < hold - 1e-9).unwrap().t;
     (start, end)
 }
@@ -75,8 +103,16 @@ fn hold_interval(rec: &[Outputs], hold: f64, t0: f64) -> (f64, f64) {
 #[test]
 fn two_stage_holds_until_the_crossing() {
     for set in ["paper", "compliant"] {
-        for det in [LashDetection::Model, LashDetection::Speed, LashDetection::Time] {
-            let mut p = if set == "paper" { Params::reference() } else { Params::compliant() };
+        for det in [
+            LashDetection::Model,
+            LashDetection::Speed,
+            LashDetection::Time,
+        ] {
+            let mut p = if set == "paper" {
+                Params::reference()
+            } else {
+                Params::compliant()
+            };
             p.shaper = ShaperKind::TwoStage;
             p.lash_detection = det;
             p.sim_end_s = 0.36;
@@ -85,20 +121,38 @@ fn two_stage_holds_until_the_crossing() {
             let first = after(&rec, t0).next().unwrap();
             assert!((first.t_m - 50.0).abs() < 1e-9, "continuity at t0");
             let (hs, he) = hold_interval(&rec, -3.0, t0);
-            assert!((hs - (t0 + 0.053)).abs() <= DT + 1e-12, "{set} {det:?}: hold starts at {hs}");
+            assert!(
+                (hs - (t0 + 0.053)).abs() <= DT + 1e-12,
+                "{set} {det:?}: hold starts at {hs}"
+            );
             let db = sim.model().db_s;
-            let t_lash = after(&rec, t0).find(|o| (0..o.n).all(|k| o.delta_s[k] < -db)).unwrap().t;
+            let t_lash = after(&rec, t0)
+                .find(|o| (0..o.n).all(|k| o.delta_s[k] < -db))
+                .unwrap()
+                .t;
             let delay = p.lash_delay_s;
             match det {
                 LashDetection::Model => {
-                    assert!(he >= t_lash + delay - DT - 1e-12 && he <= t_lash + delay + DT + 1e-12, "{set}: release {he}, t_lash {t_lash}");
+                    assert!(
+                        he >= t_lash + delay - DT - 1e-12 && he <= t_lash + delay + DT + 1e-12,
+                        "{set}: release {he}, t_lash {t_lash}"
+                    );
                 }
                 LashDetection::Speed => {
-                    assert!(he >= t_lash + delay - DT, "{set}: speed rule released at {he} before the crossing {t_lash}");
-                    assert!(he <= t_lash + delay + 0.010, "{set}: speed rule released late: {he} vs {t_lash}");
+                    assert!(
+                        he >= t_lash + delay - DT,
+                        "{set}: speed rule released at {he} before the crossing {t_lash}"
+                    );
+                    assert!(
+                        he <= t_lash + delay + 0.010,
+                        "{set}: speed rule released late: {he} vs {t_lash}"
+                    );
                 }
                 LashDetection::Time => {
-                    assert!((he - (hs + p.lash_hold_time_s)).abs() <= DT + 1e-12, "{set}: timed release {he}");
+                    assert!(
+                        (he - (hs + p.lash_hold_time_s)).abs() <= DT + 1e-12,
+                        "{set}: timed release {he}"
+                    );
                 }
             }
             // the final mode is reached and tracks T_reg
@@ -133,7 +187,10 @@ fn mode_switch_independent_of_communication_step() {
         assert!((a - b).abs() < 1e-9, "h = {h}: detection at {a} vs {b}");
         assert_eq!(d.mode, d_one.mode);
         let (va, vb) = (sim.outputs(), one.outputs());
-        assert!((va.v - vb.v).abs() < 1e-6 && (va.t_m - vb.t_m).abs() < 1e-6, "h = {h}");
+        assert!(
+            (va.v - vb.v).abs() < 1e-6 && (va.t_m - vb.t_m).abs() < 1e-6,
+            "h = {h}"
+        );
     }
 }
 
@@ -146,7 +203,11 @@ fn md_snapshot_continuation_is_bit_identical() {
     let mut conv = Simulation::with_settings(&base, s).unwrap();
     conv.advance_to(base.transition_time_s).unwrap();
     let snap = conv.save_state();
-    for kind in [ShaperKind::TwoStage, ShaperKind::Tsrbm, ShaperKind::RateLimit] {
+    for kind in [
+        ShaperKind::TwoStage,
+        ShaperKind::Tsrbm,
+        ShaperKind::RateLimit,
+    ] {
         let mut p = base.clone();
         p.shaper = kind;
         let mut a = Simulation::with_settings(&p, s).unwrap();
@@ -168,8 +229,15 @@ fn input_shaped_ramp_uses_the_modal_analysis() {
     let mut p = Params::compliant();
     p.shaper = ShaperKind::InputShaped;
     let m = Model::new(&p).unwrap();
-    let Shaper::InputShaped(z) = &m.shaper else { panic!("not input-shaped") };
-    assert!((z.f_hz - 6.98).abs() < 0.05 && (z.zeta - 0.27).abs() < 0.01, "{} Hz, {}", z.f_hz, z.zeta);
+    let Shaper::InputShaped(z) = &m.shaper else {
+        panic!("not input-shaped")
+    };
+    assert!(
+        (z.f_hz - 6.98).abs() < 0.05 && (z.zeta - 0.27).abs() < 0.01,
+        "{} Hz, {}",
+        z.f_hz,
+        z.zeta
+    );
     assert!(InputShaped::residual(&z.amplitudes, &z.times, z.f_hz, z.zeta) < 1e-12);
     let t0 = p.transition_time_s;
     let omega = m.omega_wheel0 * m.i_tot;
@@ -178,7 +246,11 @@ fn input_shaped_ramp_uses_the_modal_analysis() {
         m.shaper_torque(t, t, omega, &b)
     };
     assert_eq!(cmd(t0 - 1e-6).0, 50.0);
-    assert!((cmd(t0).0 - z.amplitudes[1] * 50.0).abs() < 1e-9, "{}", cmd(t0).0);
+    assert!(
+        (cmd(t0).0 - z.amplitudes[1] * 50.0).abs() < 1e-9,
+        "{}",
+        cmd(t0).0
+    );
     let t_end = t0 + p.pedal_ramp_s + z.times[1] + 1e-3;
     let b = m.vehicle.braking(t_end, t_end, omega);
     assert!((cmd(t_end).0 - b.t_reg).abs() < 1e-9);
@@ -191,7 +263,9 @@ fn input_shaped_ramp_uses_the_modal_analysis() {
     // output-shaft damping c_w, 1.6 % above the undamped 174.1 Hz)
     let mut q = Params::reference();
     q.shaper = ShaperKind::InputShaped;
-    let Shaper::InputShaped(z) = Model::new(&q).unwrap().shaper else { panic!() };
+    let Shaper::InputShaped(z) = Model::new(&q).unwrap().shaper else {
+        panic!()
+    };
     assert!((z.f_hz - 174.1).abs() < 0.03 * 174.1, "{}", z.f_hz);
 }
 
@@ -209,7 +283,12 @@ fn hydraulic_fill_makes_up_the_demand() {
     conv.shaper = ShaperKind::Conventional;
     let (rc, _) = run(&conv, 0.45, 1e-7);
     let (r0, _) = run(&p, 0.45, 1e-7);
-    let dev = |r: &[Outputs]| r.iter().zip(&rc).map(|(a, b)| (a.v - b.v).abs()).fold(0.0, f64::max);
+    let dev = |r: &[Outputs]| {
+        r.iter()
+            .zip(&rc)
+            .map(|(a, b)| (a.v - b.v).abs())
+            .fold(0.0, f64::max)
+    };
     let mut devs = Vec::new();
     for drive in [false, true] {
         let mut q = p.clone();
@@ -222,10 +301,19 @@ fn hydraulic_fill_makes_up_the_demand() {
             let planned = m.vehicle.braking(o.t, o.t + 1e-12, o.w_sun).t_hyd;
             let tm = if drive { o.t_m } else { o.t_m.min(0.0) };
             let fill = m.i_tot * (tm - o.t_reg).max(0.0);
-            assert!((o.t_hyd - planned - fill).abs() < 1e-6 * (1.0 + fill), "t = {}: {} vs {}", o.t, o.t_hyd - planned, fill);
+            assert!(
+                (o.t_hyd - planned - fill).abs() < 1e-6 * (1.0 + fill),
+                "t = {}: {} vs {}",
+                o.t,
+                o.t_hyd - planned,
+                fill
+            );
         }
         devs.push(dev(&rf));
     }
     let d0 = dev(&r0);
-    assert!(devs[0] < 0.9 * d0 && devs[1] < 0.5 * devs[0], "speed deviation from Conventional: no fill {d0}, fill {devs:?}");
+    assert!(
+        devs[0] < 0.9 * d0 && devs[1] < 0.5 * devs[0],
+        "speed deviation from Conventional: no fill {d0}, fill {devs:?}"
+    );
 }

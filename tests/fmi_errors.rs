@@ -110,8 +110,8 @@ const CASES: &[Case] = &[
         needle: Some("distribution"),
     },
     Case {
-        name: "shaper = 2",
-        run: |f| f.set_int(vr::SHAPER, 2),
+        name: "shaper = 6",
+        run: |f| f.set_int(vr::SHAPER, 6),
         status: ERROR,
         needle: Some("shaper"),
     },
@@ -458,10 +458,13 @@ const CASES: &[Case] = &[
         needle: Some("fmi2GetDirectionalDerivative"),
     },
     Case {
-        name: "fmi2SetRealInputDerivatives",
-        run: |f| unsafe { (api(f).fmi2SetRealInputDerivatives)(f.c, null(), 0, null(), null()) },
+        name: "fmi2SetRealInputDerivatives order 2",
+        run: |f| {
+            let (v, o, x) = ([vr::BRAKE_PEDAL], [2i32], [0.1f64]);
+            unsafe { (api(f).fmi2SetRealInputDerivatives)(f.c, v.as_ptr(), 1, o.as_ptr(), x.as_ptr()) }
+        },
         status: ERROR,
-        needle: Some("fmi2SetRealInputDerivatives"),
+        needle: Some("derivative order 2"),
     },
     Case {
         name: "fmi2GetRealOutputDerivatives",

@@ -408,6 +408,27 @@ setter!(
     /// fmi2SetReal.
     set_real, SetReal, f64, set_real_inner
 );
+/// fmi2SetRealInputDerivatives (first order only: inputs linear over the next step).
+///
+/// # Safety
+/// `vr`, `order` and `value` are null or point to `nvr` elements.
+pub unsafe fn set_real_input_derivatives(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *const f64,
+) -> Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance(c, Func::SetRealInputDerivatives, |inst| {
+            let vrs = in_slice(vr, nvr, "vr[]")?;
+            let orders = in_slice(order, nvr, "order[]")?;
+            let vals = in_slice(value, nvr, "value[]")?;
+            inst.set_real_input_derivatives_inner(vrs, orders, vals)
+        })
+    }
+}
 setter!(
     /// fmi2SetInteger.
     set_integer, SetInteger, c_int, set_integer_inner

@@ -330,19 +330,19 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     unsafe { b::unsupported(c, Func::GetDirectionalDerivative) }
 }
 
-/// fmi2SetRealInputDerivatives: not supported (no inputs, canInterpolateInputs = false).
+/// fmi2SetRealInputDerivatives: first-order input derivatives (canInterpolateInputs = true).
 ///
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const c_int,
-    _value: *const f64,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *const f64,
 ) -> Status {
-    unsafe { b::unsupported(c, Func::SetRealInputDerivatives) }
+    unsafe { b::set_real_input_derivatives(c, vr, nvr, order, value) }
 }
 
 /// fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0).

@@ -9,8 +9,9 @@
 //! [`Mode::StepFailed`].
 
 use super::state::{self, Snapshot};
-use super::vars::{self, Access, Causality, Conv, Value, VarType, Variable, GUID, LOG_CATEGORIES};
-use crate::params::Params;
+use super::vars::{self, Access, Causality, Conv, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES};
+use crate::inputs::{Inputs, Ramp};
+use crate::params::{Params, ShaperKind};
 use crate::sim::{Outputs, SimError, Simulation, SolverSettings};
 use crate::solver::SolverStats;
 use std::path::PathBuf;
@@ -372,6 +373,25 @@ pub struct Instance {
     last_successful_time: f64,
     sim: Option<Simulation>,
     outputs: Option<Outputs>,
+    /// Input values u (index [`InputSlot::index`]), as last set.
+    inputs: [f64; N_INPUTS],
+    /// Input rates u̇ [unit/s] (fmi2SetRealInputDerivatives, order 1); reset to 0 by fmi2SetReal
+    /// of the input.
+    input_rates: [f64; N_INPUTS],
+}
+
+/// Number of FMU inputs.
+pub const N_INPUTS: usize = 2;
+
+/// Start values of the inputs (from the variable table).
+fn input_starts() -> [f64; N_INPUTS] {
+    let mut u = [0.0; N_INPUTS];
+    for v in vars::VARIABLES.iter() {
+        if let (Access::Input { slot }, Some(Value::Real(x))) = (v.access, v.start) {
+            u[slot.index()] = x;
+        }
+    }
+    u
 }
 
 fn all_cats() -> u32 {
@@ -429,6 +449,8 @@ impl Instance {
             last_successful_time: 0.0,
             sim: None,
             outputs: None,
+            inputs: input_starts(),
+            input_rates: [0.0; N_INPUTS],
         };
         match resource_location {
             None => inst.log(
@@ -674,6 +696,8 @@ impl Instance {
                 self.last_successful_time = 0.0;
                 self.sim = None;
                 self.outputs = None;
+                self.inputs = input_starts();
+                self.input_rates = [0.0; N_INPUTS];
                 self.log_event(|| "fmi2Reset: instance as freshly instantiated".into());
             }
             other => {
@@ -710,6 +734,9 @@ impl Instance {
             for w in &sim.model().gear.warnings {
                 self.log(Status::Warning, CAT_WARNING, w);
             }
+            let t = sim.time();
+            sim.set_inputs(self.model_inputs(t))
+                .map_err(|e| Fail::error(format!("inputs: {e}")))?;
             self.outputs = None;
             self.sim = Some(sim);
         }
@@ -717,6 +744,90 @@ impl Instance {
             Some(s) => Ok(s),
             None => Err(Fail::fatal("internal: simulation missing")),
         }
+    }
+
+    /// The inputs in force for the model from time `t` on: each switched on by its parameter
+    /// (`use_brake_pedal_input`, `shaper` = 5 external), linear in time from `t`.
+    fn model_inputs(&self, t: f64) -> Inputs {
+        let ramp = |slot: InputSlot| Ramp {
+            t_ref: t,
+            value: self.inputs[slot.index()],
+            rate: self.input_rates[slot.index()],
+        };
+        Inputs {
+            brake_pedal: self.params.brake_pedal_input.then(|| ramp(InputSlot::BrakePedal)),
+            t_m_cmd: (self.params.shaper == ShaperKind::External).then(|| ramp(InputSlot::TmCmd)),
+        }
+    }
+
+    /// Hands the inputs to the simulation (anchored at its current time), if it exists.
+    fn push_inputs(&mut self) -> Result<(), Fail> {
+        if let Some(t) = self.sim.as_ref().map(|s| s.time()) {
+            let u = self.model_inputs(t);
+            if let Some(sim) = self.sim.as_mut() {
+                sim.set_inputs(u).map_err(|e| Fail::error(format!("inputs: {e}")))?;
+            }
+            self.outputs = None;
+        }
+        Ok(())
+    }
+
+    /// Checks an input value against its variable's range: an error naming the input and its range.
+    fn check_input(v: &Variable, x: f64, what: &str) -> Result<(), Fail> {
+        let range = match (v.min, v.max) {
+            (Some(a), Some(b)) => format!("[{a}, {b}]"),
+            (Some(a), None) => format!("[{a}, inf)"),
+            (None, Some(b)) => format!("(-inf, {b}]"),
+            (None, None) => "any finite value".into(),
+        };
+        if !x.is_finite() {
+            return Err(Fail::error(format!(
+                "input {} {what} = {x} is not finite: allowed {range}; the value is refused and the FMU keeps its state",
+                v.name
+            )));
+        }
+        if what == "value" && (v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m)) {
+            return Err(Fail::error(format!(
+                "input {} = {x} is out of range: allowed {range}; the value is refused and the FMU keeps its state",
+                v.name
+            )));
+        }
+        Ok(())
+    }
+
+    /// Body of fmi2SetRealInputDerivatives: first-order derivatives (the input is linear in time
+    /// over the next step); order 0 or > 1 and non-inputs are errors.
+    pub fn set_real_input_derivatives_inner(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult {
+        Self::check_lengths(vrs.len(), values.len())?;
+        Self::check_lengths(vrs.len(), orders.len())?;
+        let mut rates = self.input_rates;
+        for ((&vr, &order), &x) in vrs.iter().zip(orders).zip(values) {
+            let v = Self::var_of(vr, VarType::Real)?;
+            let Access::Input { slot } = v.access else {
+                return Err(Fail::error(format!(
+                    "{} (vr {vr}) is not an input: no input derivatives",
+                    v.name
+                )));
+            };
+            if order != 1 {
+                return Err(Fail::error(format!(
+                    "input {}: derivative order {order} is not supported (only 1: canInterpolateInputs, linear over the step)",
+                    v.name
+                )));
+            }
+            Self::check_input(v, x, "derivative")?;
+            rates[slot.index()] = x;
+        }
+        self.input_rates = rates;
+        self.push_inputs()?;
+        Ok(Status::Ok)
+    }
+
+    /// fmi2SetRealInputDerivatives.
+    pub fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+        self.run(Func::SetRealInputDerivatives, |s| {
+            s.set_real_input_derivatives_inner(vrs, orders, values)
+        })
     }
 
     fn refresh_outputs(&mut self) -> Result<(), Fail> {
@@ -747,6 +858,7 @@ impl Instance {
         let v = Self::var_of(vr, ty)?;
         match v.access {
             Access::Param { get, .. } => Ok(get(&self.params)),
+            Access::Input { slot } => Ok(Value::Real(self.inputs[slot.index()])),
             Access::Output { get } => {
                 self.refresh_outputs()?;
                 match (&self.outputs, &self.sim) {
@@ -829,6 +941,16 @@ impl Instance {
             (None, Some(b)) => format!("(-inf, {b}]"),
             (None, None) => "any finite value".into(),
         };
+        if let (Access::Input { slot }, Value::Real(x)) = (v.access, value) {
+            Self::check_input(v, x, "value")?;
+            let i = slot.index();
+            if self.inputs[i] != x || self.input_rates[i] != 0.0 {
+                self.inputs[i] = x;
+                self.input_rates[i] = 0.0;
+                self.push_inputs()?;
+            }
+            return Ok(());
+        }
         let Access::Param { key, conv, .. } = v.access else {
             return Err(Fail::error(format!(
                 "{} (vr {vr}) is an output: it cannot be set",
@@ -976,6 +1098,9 @@ impl Instance {
         if target <= now {
             return Ok(Status::Ok);
         }
+        let u = self.model_inputs(now);
+        let sim = self.ensure_sim()?;
+        sim.set_inputs(u).map_err(|e| Fail::error(format!("inputs: {e}")))?;
         let stats0: Option<SolverStats> = log_solver.then(|| sim.stats());
         let res = sim.advance_to(target);
         let reached = sim.time();
@@ -1074,9 +1199,7 @@ impl Instance {
             Func::GetDirectionalDerivative => {
                 "directional derivatives are not provided (providesDirectionalDerivative = false)"
             }
-            Func::SetRealInputDerivatives => {
-                "the FMU has no inputs and cannot interpolate inputs (canInterpolateInputs = false)"
-            }
+            Func::SetRealInputDerivatives => "internal: fmi2SetRealInputDerivatives is supported",
             Func::GetRealOutputDerivatives => {
                 "output derivatives are not provided (maxOutputDerivativeOrder = 0)"
             }
@@ -1146,6 +1269,8 @@ impl Instance {
             stop_time: self.stop_time,
             last_successful_time: self.last_successful_time,
             sim: self.sim.as_ref().map(|s| s.save_state()),
+            inputs: self.inputs,
+            input_rates: self.input_rates,
         };
         self.log_event(|| format!("fmi2GetFMUstate at t = {}", self.time()));
         Ok(s)
@@ -1193,6 +1318,8 @@ impl Instance {
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.last_successful_time = s.last_successful_time;
+        self.inputs = s.inputs;
+        self.input_rates = s.input_rates;
         self.outputs = None;
         self.log_event(|| {
             format!(

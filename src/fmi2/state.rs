@@ -47,6 +47,10 @@ pub struct Snapshot {
     pub last_successful_time: f64,
     /// Simulation state; None while the simulation is not built yet (parameters pending).
     pub sim: Option<SimState>,
+    /// Input values (issue 6), by `InputSlot::index`.
+    pub inputs: [f64; 2],
+    /// Input rates (fmi2SetRealInputDerivatives) [unit/s].
+    pub input_rates: [f64; 2],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -58,6 +62,8 @@ struct Payload {
     stop_time: Option<f64>,
     last_successful_time: f64,
     sim: Option<SimState>,
+    inputs: [f64; 2],
+    input_rates: [f64; 2],
 }
 
 const CRC_TABLE: [u32; 256] = {
@@ -101,6 +107,8 @@ pub fn encode(s: &Snapshot, guid: &str) -> Result<Vec<u8>, String> {
         stop_time: s.stop_time,
         last_successful_time: s.last_successful_time,
         sim: s.sim.clone(),
+        inputs: s.inputs,
+        input_rates: s.input_rates,
     };
     let body =
         postcard::to_stdvec(&payload).map_err(|e| format!("cannot serialize the state: {e}"))?;
@@ -200,6 +208,9 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
     params
         .validate()
         .map_err(|e| format!("serialized parameters are invalid: {e}"))?;
+    if p.inputs.iter().chain(&p.input_rates).any(|x| !x.is_finite()) {
+        return Err("serialized state has non-finite inputs".into());
+    }
     Ok(Snapshot {
         mode,
         params,
@@ -208,6 +219,8 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
         stop_time: p.stop_time,
         last_successful_time: p.last_successful_time,
         sim: p.sim,
+        inputs: p.inputs,
+        input_rates: p.input_rates,
     })
 }
 
@@ -233,6 +246,8 @@ mod tests {
             stop_time: Some(1.0),
             last_successful_time: 0.0,
             sim: Some(sim.save_state()),
+            inputs: [0.1, 50.0],
+            input_rates: [0.5, -3.0],
         }
     }
 

@@ -41,6 +41,27 @@ pub enum Causality {
     Parameter,
     /// Computed by the model.
     Output,
+    /// Set by the environment at any communication point (issue 6; src/inputs.rs).
+    Input,
+}
+
+/// Which [`crate::inputs::Inputs`] field an input drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputSlot {
+    /// `brake_pedal` (0..1), used with the parameter `use_brake_pedal_input`.
+    BrakePedal,
+    /// `T_m_cmd` [N·m], used with `shaper` = 5 (external).
+    TmCmd,
+}
+
+impl InputSlot {
+    /// Index into the instance's input arrays.
+    pub fn index(self) -> usize {
+        match self {
+            InputSlot::BrakePedal => 0,
+            InputSlot::TmCmd => 1,
+        }
+    }
 }
 
 /// A variable's value.
@@ -82,6 +103,11 @@ pub enum Access {
         conv: Conv,
         /// Reads the FMU value from the parameters.
         get: fn(&Params) -> Value,
+    },
+    /// An input, held by the instance.
+    Input {
+        /// The Inputs field.
+        slot: InputSlot,
     },
     /// An output, read from the outputs at the current time.
     Output {

@@ -2,7 +2,9 @@
 //! binary tournament selection under Deb's feasibility rules, simulated binary crossover (SBX)
 //! and polynomial mutation, on a box.
 
-use super::{deb_better, evaluate_all, latin_hypercube, polynomial_mutation, sbx, Evaluation, Problem, Rng};
+use super::{
+    deb_better, evaluate_all, latin_hypercube, polynomial_mutation, sbx, Evaluation, Problem, Rng,
+};
 use serde::{Deserialize, Serialize};
 
 /// GA settings.
@@ -95,7 +97,11 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
     let mut rng = Rng::new(settings.seed);
     let mut pop = latin_hypercube(&mut rng, &bounds, np);
     for (p, x0) in pop.iter_mut().zip(initial) {
-        *p = x0.iter().zip(&bounds).map(|(&v, &(lo, hi))| v.clamp(lo, hi)).collect();
+        *p = x0
+            .iter()
+            .zip(&bounds)
+            .map(|(&v, &(lo, hi))| v.clamp(lo, hi))
+            .collect();
     }
     let pm = settings.mutation_prob.unwrap_or(1.0 / n.max(1) as f64);
     let mut evals = evaluate_all(problem, &pop, settings.jobs);
@@ -112,14 +118,25 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
     };
     let b0 = best_of(&evals);
     let mut best = (pop[b0].clone(), evals[b0].0.clone(), evals[b0].1.clone());
-    let record = |g: usize, count: usize, best: &(Vec<f64>, Evaluation, P::Aux), evals: &[(Evaluation, P::Aux)]| {
-        let feas: Vec<f64> = evals.iter().filter(|e| e.0.feasible()).map(|e| e.0.f[0]).collect();
+    let record = |g: usize,
+                  count: usize,
+                  best: &(Vec<f64>, Evaluation, P::Aux),
+                  evals: &[(Evaluation, P::Aux)]| {
+        let feas: Vec<f64> = evals
+            .iter()
+            .filter(|e| e.0.feasible())
+            .map(|e| e.0.f[0])
+            .collect();
         GenerationRecord {
             generation: g,
             evaluations: count,
             best_f: best.1.f[0],
             best_violation: best.1.violation,
-            mean_f: if feas.is_empty() { f64::NAN } else { feas.iter().sum::<f64>() / feas.len() as f64 },
+            mean_f: if feas.is_empty() {
+                f64::NAN
+            } else {
+                feas.iter().sum::<f64>() / feas.len() as f64
+            },
             feasible: feas.len(),
             best_x: best.0.clone(),
         }
@@ -141,7 +158,10 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
         });
         let n_elite = settings.elites.min(np);
         let mut next: Vec<Vec<f64>> = order[..n_elite].iter().map(|&i| pop[i].clone()).collect();
-        let mut next_evals: Vec<Option<(Evaluation, P::Aux)>> = order[..n_elite].iter().map(|&i| Some(evals[i].clone())).collect();
+        let mut next_evals: Vec<Option<(Evaluation, P::Aux)>> = order[..n_elite]
+            .iter()
+            .map(|&i| Some(evals[i].clone()))
+            .collect();
         let tournament = |rng: &mut Rng| {
             let mut w = rng.index(np);
             for _ in 1..settings.tournament.max(1) {
@@ -209,7 +229,10 @@ mod tests {
             vec![(-5.0, 5.0); 3]
         }
         fn evaluate(&self, x: &[f64]) -> (Evaluation, ()) {
-            (Evaluation::single(x.iter().map(|v| (v - 1.0) * (v - 1.0)).sum()), ())
+            (
+                Evaluation::single(x.iter().map(|v| (v - 1.0) * (v - 1.0)).sum()),
+                (),
+            )
         }
     }
 

@@ -32,7 +32,10 @@ pub struct Evaluation {
 impl Evaluation {
     /// A feasible single-objective evaluation.
     pub fn single(f: f64) -> Self {
-        Evaluation { f: vec![f], violation: 0.0 }
+        Evaluation {
+            f: vec![f],
+            violation: 0.0,
+        }
     }
     /// Whether the candidate satisfies every constraint.
     pub fn feasible(&self) -> bool {
@@ -129,7 +132,13 @@ pub fn latin_hypercube(rng: &mut Rng, bounds: &[(f64, f64)], n: usize) -> Vec<Ve
 
 /// Simulated binary crossover (SBX, Deb & Agrawal 1995) of two parents, bounded form, with
 /// distribution index `eta`; each variable is crossed with probability 0.5.
-pub fn sbx(rng: &mut Rng, a: &[f64], b: &[f64], bounds: &[(f64, f64)], eta: f64) -> (Vec<f64>, Vec<f64>) {
+pub fn sbx(
+    rng: &mut Rng,
+    a: &[f64],
+    b: &[f64],
+    bounds: &[(f64, f64)],
+    eta: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let mut c1 = a.to_vec();
     let mut c2 = b.to_vec();
     for j in 0..a.len() {
@@ -139,7 +148,11 @@ pub fn sbx(rng: &mut Rng, a: &[f64], b: &[f64], bounds: &[(f64, f64)], eta: f64)
         if u_swap > 0.5 || (a[j] - b[j]).abs() < 1e-14 * (hi - lo).max(1e-300) {
             continue;
         }
-        let (y1, y2) = if a[j] < b[j] { (a[j], b[j]) } else { (b[j], a[j]) };
+        let (y1, y2) = if a[j] < b[j] {
+            (a[j], b[j])
+        } else {
+            (b[j], a[j])
+        };
         let child = |beta_lim: f64| {
             let alpha = 2.0 - beta_lim.powf(-(eta + 1.0));
             if u <= 1.0 / alpha {
@@ -191,7 +204,11 @@ pub fn polynomial_mutation(rng: &mut Rng, x: &mut [f64], bounds: &[(f64, f64)], 
 
 /// Evaluates every candidate with up to `jobs` threads; results are stored at the candidate's
 /// index, so the outcome does not depend on `jobs` or on thread timing.
-pub fn evaluate_all<P: Problem>(problem: &P, xs: &[Vec<f64>], jobs: usize) -> Vec<(Evaluation, P::Aux)> {
+pub fn evaluate_all<P: Problem>(
+    problem: &P,
+    xs: &[Vec<f64>],
+    jobs: usize,
+) -> Vec<(Evaluation, P::Aux)> {
     par_map(xs, jobs, |x| problem.evaluate(x))
 }
 
@@ -246,7 +263,10 @@ mod tests {
         assert_eq!(xs, ys);
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         // mean of U(0,1): 0.5 ± 3σ/√n, σ = 1/√12
-        assert!((mean - 0.5).abs() < 3.0 * (1.0 / 12f64).sqrt() / 100.0, "{mean}");
+        assert!(
+            (mean - 0.5).abs() < 3.0 * (1.0 / 12f64).sqrt() / 100.0,
+            "{mean}"
+        );
         assert!(xs.iter().all(|&x| (0.0..1.0).contains(&x)));
         assert_ne!(Rng::new(8).next_u64(), Rng::new(7).next_u64());
     }
@@ -268,7 +288,10 @@ mod tests {
         }
         let lhs = latin_hypercube(&mut r, &b, 10);
         for j in 0..2 {
-            let mut strata: Vec<usize> = lhs.iter().map(|p| ((p[j] - b[j].0) / (b[j].1 - b[j].0) * 10.0) as usize).collect();
+            let mut strata: Vec<usize> = lhs
+                .iter()
+                .map(|p| ((p[j] - b[j].0) / (b[j].1 - b[j].0) * 10.0) as usize)
+                .collect();
             strata.sort();
             assert_eq!(strata, (0..10).collect::<Vec<_>>());
         }
@@ -276,10 +299,22 @@ mod tests {
 
     #[test]
     fn deb_rules() {
-        let feas = Evaluation { f: vec![5.0], violation: 0.0 };
-        let better = Evaluation { f: vec![1.0], violation: 0.0 };
-        let inf_small = Evaluation { f: vec![0.1], violation: 0.1 };
-        let inf_big = Evaluation { f: vec![0.0], violation: 1.0 };
+        let feas = Evaluation {
+            f: vec![5.0],
+            violation: 0.0,
+        };
+        let better = Evaluation {
+            f: vec![1.0],
+            violation: 0.0,
+        };
+        let inf_small = Evaluation {
+            f: vec![0.1],
+            violation: 0.1,
+        };
+        let inf_big = Evaluation {
+            f: vec![0.0],
+            violation: 1.0,
+        };
         assert!(deb_better(&feas, &inf_small, 0));
         assert!(deb_better(&better, &feas, 0));
         assert!(deb_better(&inf_small, &inf_big, 0));

@@ -166,7 +166,11 @@ fn rank_and_crowd(e: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
 }
 
 /// Runs NSGA-II; `on_generation(g, evaluations)` is called after each generation.
-pub fn minimize<P: Problem, F: FnMut(usize, usize)>(problem: &P, s: &Nsga2Settings, mut on_generation: F) -> Nsga2Result<P::Aux> {
+pub fn minimize<P: Problem, F: FnMut(usize, usize)>(
+    problem: &P,
+    s: &Nsga2Settings,
+    mut on_generation: F,
+) -> Nsga2Result<P::Aux> {
     let bounds = problem.bounds();
     let n = bounds.len();
     let np = s.population.max(4) & !1;
@@ -179,7 +183,8 @@ pub fn minimize<P: Problem, F: FnMut(usize, usize)>(problem: &P, s: &Nsga2Settin
     for g in 1..=s.generations {
         let e: Vec<Evaluation> = ev.iter().map(|r| r.0.clone()).collect();
         let (rank, crowd) = rank_and_crowd(&e);
-        let better = |a: usize, b: usize| rank[a] < rank[b] || (rank[a] == rank[b] && crowd[a] > crowd[b]);
+        let better =
+            |a: usize, b: usize| rank[a] < rank[b] || (rank[a] == rank[b] && crowd[a] > crowd[b]);
         let mut children = Vec::with_capacity(np);
         while children.len() < np {
             let pick = |rng: &mut Rng| {
@@ -230,7 +235,10 @@ pub fn minimize<P: Problem, F: FnMut(usize, usize)>(problem: &P, s: &Nsga2Settin
         keep.sort_unstable();
         xs = keep.iter().map(|&i| all_x[i].clone()).collect();
         let mut slots: Vec<Option<(Evaluation, P::Aux)>> = all_ev.into_iter().map(Some).collect();
-        ev = keep.iter().map(|&i| slots[i].take().expect("kept once")).collect();
+        ev = keep
+            .iter()
+            .map(|&i| slots[i].take().expect("kept once"))
+            .collect();
         on_generation(g, count);
     }
     let e: Vec<Evaluation> = ev.iter().map(|r| r.0.clone()).collect();

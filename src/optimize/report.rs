@@ -93,7 +93,8 @@ pub struct OptimumReport {
     pub variables: BTreeMap<String, f64>,
     /// Every parameter key (TOML) to set on the base set to reproduce the optimum (`--set`).
     pub overrides: BTreeMap<String, serde_json::Value>,
-    /// The FMU parameter values (by FMU variable name) that reproduce the optimum.
+    /// The FMU parameter values (by FMU variable name) that reproduce the optimum, starting from
+    /// the FMU's defaults (the reference set), so the compliant set's keys are included.
     pub fmu_parameters: BTreeMap<String, serde_json::Value>,
     /// Override keys that no FMU variable exposes (the FMU cannot take them yet).
     pub keys_not_in_fmu: Vec<String>,
@@ -127,8 +128,14 @@ fn json_of(v: &toml::Value) -> serde_json::Value {
 }
 
 /// The overrides that turn `base` into `p` (keys whose value differs, plus the shaper keys).
-pub fn overrides(base: &Params, p: &Params, always: &[&str]) -> BTreeMap<String, serde_json::Value> {
-    let (Ok(toml::Value::Table(a)), Ok(toml::Value::Table(b))) = (toml::Value::try_from(base), toml::Value::try_from(p)) else {
+pub fn overrides(
+    base: &Params,
+    p: &Params,
+    always: &[&str],
+) -> BTreeMap<String, serde_json::Value> {
+    let (Ok(toml::Value::Table(a)), Ok(toml::Value::Table(b))) =
+        (toml::Value::try_from(base), toml::Value::try_from(p))
+    else {
         return BTreeMap::new();
     };
     b.iter()
@@ -138,7 +145,10 @@ pub fn overrides(base: &Params, p: &Params, always: &[&str]) -> BTreeMap<String,
 }
 
 /// FMU values (by variable name) of the parameters behind `keys`; also the keys with no FMU variable.
-pub fn fmu_values(p: &Params, keys: &[String]) -> (BTreeMap<String, serde_json::Value>, Vec<String>) {
+pub fn fmu_values(
+    p: &Params,
+    keys: &[String],
+) -> (BTreeMap<String, serde_json::Value>, Vec<String>) {
     let mut out = BTreeMap::new();
     let mut missing = Vec::new();
     for k in keys {
@@ -161,6 +171,26 @@ pub fn fmu_values(p: &Params, keys: &[String]) -> (BTreeMap<String, serde_json::
         }
     }
     (out, missing)
+}
+
+/// Keys that only configure the metrics or the solver (not FMU parameters: an FMU user computes
+/// the metrics outside, and sets the tolerance with fmi2SetupExperiment).
+pub fn metric_only_key(k: &str) -> bool {
+    k.starts_with("metric_")
+        || k.starts_with("kappa_")
+        || k.starts_with("solver_")
+        || matches!(k, "sim_end_s" | "jerk_lowpass_Hz")
+}
+
+/// The FMU parameter values (by variable name) that turn the FMU's defaults (the reference
+/// set) into `p`, and the keys that no FMU variable exposes.
+pub fn fmu_parameters(p: &Params) -> (BTreeMap<String, serde_json::Value>, Vec<String>) {
+    let always = ["shaper", "ts_form"];
+    let keys: Vec<String> = overrides(&Params::reference(), p, &always)
+        .into_keys()
+        .filter(|k| !metric_only_key(k))
+        .collect();
+    fmu_values(p, &keys)
 }
 
 /// The parameters of a cubic optimum restated in the paper's coefficient form (c1..c4, Δt).
@@ -218,9 +248,20 @@ pub fn evaluate_full(p: &Params, rtol: f64) -> Result<Evaluated, SimError> {
 }
 
 /// GA search over `vars` of the shaper set in `base` (spec §15.7), then the final re-run.
-pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(base: &Params, vars: Vec<Var>, o: &OptimizeOptions, progress: F) -> Result<OptimumReport, SimError> {
+pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(
+    base: &Params,
+    vars: Vec<Var>,
+    o: &OptimizeOptions,
+    progress: F,
+) -> Result<OptimumReport, SimError> {
     let start = std::time::Instant::now();
-    let mut prob = ShaperProblem::new(base, vars.clone(), o.rtol_screen, Objectives::Weighted, o.min_energy_frac)?;
+    let mut prob = ShaperProblem::new(
+        base,
+        vars.clone(),
+        o.rtol_screen,
+        Objectives::Weighted,
+        o.min_energy_frac,
+    )?;
     prob.max_drive_after_t0 = o.max_drive_after_t0;
     let res = ga::minimize(&prob, &o.ga, &o.initial, progress);
     let wall = start.elapsed().as_secs_f64();
@@ -241,13 +282,25 @@ pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(base: &Params, vars: Vec<Var
     let final_run = evaluate_full(&p_out, o.rtol_final)?;
     let always = ["shaper", "ts_form", "hydraulic_fill"];
     // relative to the named set, so that "base set + overrides" reproduces the optimum
-    let canon = if base.driveline_compliance { Params::compliant() } else { Params::reference() };
+    let canon = if base.driveline_compliance {
+        Params::compliant()
+    } else {
+        Params::reference()
+    };
     let ov = overrides(&canon, &p_out, &always);
-    let keys: Vec<String> = ov.keys().cloned().collect();
-    let (fmu, missing) = fmu_values(&p_out, &keys);
-    let variables = vars.iter().zip(&res.x).map(|(v, &x)| (v.key.clone(), x)).collect();
+    let (fmu, missing) = fmu_parameters(&p_out);
+    let variables = vars
+        .iter()
+        .zip(&res.x)
+        .map(|(v, &x)| (v.key.clone(), x))
+        .collect();
     Ok(OptimumReport {
-        base: if base.driveline_compliance { "compliant" } else { "paper" }.to_string(),
+        base: if base.driveline_compliance {
+            "compliant"
+        } else {
+            "paper"
+        }
+        .to_string(),
         shaper: p.shaper.name().to_string(),
         hydraulic_fill: p.hydraulic_fill,
         space: vars,
@@ -310,7 +363,13 @@ pub struct ParetoReport {
 }
 
 /// NSGA-II over [jerk, a_rp, E_lost, t_track] of the shaper in `base`.
-pub fn pareto_shaper<F: FnMut(usize, usize)>(base: &Params, vars: Vec<Var>, s: &Nsga2Settings, rtol: f64, progress: F) -> Result<ParetoReport, SimError> {
+pub fn pareto_shaper<F: FnMut(usize, usize)>(
+    base: &Params,
+    vars: Vec<Var>,
+    s: &Nsga2Settings,
+    rtol: f64,
+    progress: F,
+) -> Result<ParetoReport, SimError> {
     let start = std::time::Instant::now();
     let prob = ShaperProblem::new(base, vars.clone(), rtol, Objectives::Pareto, None)?;
     let res = nsga2::minimize(&prob, s, progress);
@@ -320,7 +379,11 @@ pub fn pareto_shaper<F: FnMut(usize, usize)>(base: &Params, vars: Vec<Var>, s: &
         let Some(met) = m.aux else { continue };
         let p = prob.params_for(&m.x)?;
         front.push(FrontPoint {
-            variables: vars.iter().zip(&m.x).map(|(v, &x)| (v.key.clone(), x)).collect(),
+            variables: vars
+                .iter()
+                .zip(&m.x)
+                .map(|(v, &x)| (v.key.clone(), x))
+                .collect(),
             jerk_ratio: m.eval.f[0],
             arp_ratio: m.eval.f[1],
             e_lost_kj: m.eval.f[2],

@@ -104,9 +104,17 @@ pub struct ShaperProblem {
 impl ShaperProblem {
     /// Sets the problem up: simulates the MD stage once (at the screening tolerance `rtol`),
     /// then the conventional run from its snapshot (the reference).
-    pub fn new(base: &Params, vars: Vec<Var>, rtol: f64, objectives: Objectives, min_energy_frac: Option<f64>) -> Result<Self, SimError> {
+    pub fn new(
+        base: &Params,
+        vars: Vec<Var>,
+        rtol: f64,
+        objectives: Objectives,
+        min_energy_frac: Option<f64>,
+    ) -> Result<Self, SimError> {
         let mut base = base.clone();
-        if base.shaper == ShaperKind::Tsrbm && vars.iter().any(|v| v.key == "ts_u0" || v.key == "ts_u1") {
+        if base.shaper == ShaperKind::Tsrbm
+            && vars.iter().any(|v| v.key == "ts_u0" || v.key == "ts_u1")
+        {
             base.ts_form = CubicForm::Hermite;
         }
         base.validate()?;
@@ -196,11 +204,16 @@ impl ShaperProblem {
         let mut violation = 0.0;
         if let Some(frac) = self.min_energy_frac {
             let need = frac * self.reference.e_regen_kj;
-            violation += ((need - m.e_regen_kj) / self.reference.e_regen_kj.abs().max(1e-9)).max(0.0);
+            violation +=
+                ((need - m.e_regen_kj) / self.reference.e_regen_kj.abs().max(1e-9)).max(0.0);
         }
         if let Some(lim) = self.max_drive_after_t0 {
             let late = m.t_tm_zero - p.transition_time_s - lim;
-            violation += if late.is_nan() { 1.0 } else { (late / lim).max(0.0) };
+            violation += if late.is_nan() {
+                1.0
+            } else {
+                (late / lim).max(0.0)
+            };
         }
         match self.objectives {
             Objectives::Weighted => Evaluation {

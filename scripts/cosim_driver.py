@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""Co-simulation example (fmpy as master): dist/PGEP.fmu driven by an outside driver model.
+
+The driver (written here in Python) presses the brake pedal: a ramp from 0 at ``t0`` to
+``pedal_final`` over ``ramp`` seconds, the same manoeuvre as the FMU's internal scenario. The
+master sets ``use_brake_pedal_input = true``, and at every communication point sends the pedal
+position (``fmi2SetReal``) and, with ``--derivatives`` (default), its rate
+(``fmi2SetRealInputDerivatives``, order 1: the FMU sees the pedal linear over the step).
+
+Optionally (``--controller``) an outside motor controller sends ``T_m_cmd`` with
+``shaper = 5`` (external): T_md before t0, then the FMU's own regenerative command ``T_reg`` of
+the last communication point (a one-step-delayed feedback loop: the conventional RBM).
+
+    scripts/cosim_driver.py --step 1e-3            # coupled run, compare with the internal run
+    scripts/cosim_driver.py --steps 1e-4,1e-3,1e-2 # error growth with the communication step
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+OUTPUTS = ["v", "a", "jerk", "T_m", "T_hyd", "T_reg", "z"]
+
+
+class Driver:
+    """Outside driver: brake-pedal ramp 0 -> pedal_final over [t0, t0 + ramp] (value, rate)."""
+
+    def __init__(self, t0=0.2, ramp=0.3, pedal_final=0.3):
+        self.t0, self.ramp, self.final = t0, ramp, pedal_final
+
+    def pedal(self, t: float) -> tuple[float, float]:
+        eps = 1e-12
+        if t + eps < self.t0:
+            return 0.0, 0.0
+        if t + eps < self.t0 + self.ramp:
+            return self.final * (t - self.t0) / self.ramp, self.final / self.ramp
+        return self.final, 0.0
+
+
+def cosimulate(fmu_path, step: float, stop_time: float = 0.6, derivatives: bool = True,
+               controller: bool = False, outside: bool = True, t_md: float = 50.0) -> dict:
+    """Runs the FMU with fixed communication steps; returns {name: array} incl. ``time``.
+    ``outside=False`` runs the FMU's internal scenario with the same steps (the reference)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu_path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="pgep")
+    driver = Driver()
+    rows = []
+    try:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+        fmu.enterInitializationMode()
+        if outside:
+            fmu.setBoolean([vr["use_brake_pedal_input"]], [True])
+            if controller:
+                fmu.setInteger([vr["shaper"]], [5])
+        fmu.exitInitializationMode()
+        out_vrs = [vr[n] for n in OUTPUTS]
+        n = int(round(stop_time / step))
+        t_reg = 0.0
+        rows.append([0.0] + fmu.getReal(out_vrs))
+        for k in range(n):
+            t = k * step
+            if outside:
+                u, du = driver.pedal(t)
+                fmu.setReal([vr["brake_pedal"]], [u])
+                if derivatives:
+                    fmu.setRealInputDerivatives([vr["brake_pedal"]], [1], [du])
+                if controller:
+                    fmu.setReal([vr["T_m_cmd"]], [t_md if t + 1e-12 < driver.t0 else t_reg])
+            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+            vals = fmu.getReal(out_vrs)
+            t_reg = vals[OUTPUTS.index("T_reg")]
+            rows.append([(k + 1) * step] + vals)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+    a = np.array(rows)
+    return {name: a[:, i] for i, name in enumerate(["time"] + OUTPUTS)}
+
+
+def errors(coupled: dict, ref: dict, window=(0.2, 0.5)) -> dict:
+    """Relative errors of the coupled run against the reference (a finer-step run that has
+    every coupled communication point), both sampled at the coupled communication points (so
+    the comparison shows the coupling error, not the output sampling): max |dv| / max |v|,
+    max |da| / max |a|, and the 10 Hz low-pass jerk peak in `window`."""
+    from pgep_demo import metrics as pm
+
+    t = coupled["time"]
+    idx = np.searchsorted(ref["time"], t - 1e-9)
+    if not np.allclose(ref["time"][idx], t, atol=1e-9):
+        raise ValueError("the reference grid must contain the coupled communication points")
+    rv, ra = ref["v"][idx], ref["a"][idx]
+    jr = pm.peak_abs(t, pm.jerk_lowpass(t, ra, 10.0), window)
+    jc = pm.peak_abs(t, pm.jerk_lowpass(t, coupled["a"], 10.0), window)
+    return {"v": float(np.max(np.abs(coupled["v"] - rv)) / np.max(np.abs(rv))),
+            "a": float(np.max(np.abs(coupled["a"] - ra)) / np.max(np.abs(ra))),
+            "jerk10": float(abs(jc - jr) / jr)}
+
+
+def main(argv=None) -> int:
+    from pgep_demo.paths import DIST_FMU
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--fmu", default=str(DIST_FMU))
+    ap.add_argument("--steps", default="1e-4,1e-3,1e-2", help="communication steps [s]")
+    ap.add_argument("--stop-time", type=float, default=0.6)
+    ap.add_argument("--no-derivatives", action="store_true", help="zero-order hold of the pedal")
+    ap.add_argument("--controller", action="store_true", help="outside T_m_cmd (shaper = 5)")
+    a = ap.parse_args(argv)
+    ref = cosimulate(a.fmu, 1e-4, a.stop_time, outside=False)
+    print(f"{'step [s]':>9} {'v err':>10} {'a err':>10} {'jerk10 err':>11}")
+    for h in (float(x) for x in a.steps.split(",")):
+        c = cosimulate(a.fmu, h, a.stop_time, not a.no_derivatives, a.controller)
+        e = errors(c, ref)
+        print(f"{h:9.0e} {e['v']:10.2e} {e['a']:10.2e} {e['jerk10']:11.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,205 @@
+//! The FMU's inputs (issue 6): `brake_pedal` (with `use_brake_pedal_input`) and `T_m_cmd`
+//! (with `shaper` = 5 external), first-order input derivatives, range errors that keep the
+//! state, FMU state get/set/serialize of the inputs, and the defaults ignoring the inputs.
+
+mod fmi_common;
+use fmi_common::*;
+use pgep::fmi2::vars::vr;
+use std::os::raw::c_int;
+
+const OUT: [Vr; 5] = [vr::V, vr::A, vr::T_HYD, vr::T_M, vr::Z];
+const T0: f64 = 0.2;
+const RAMP: f64 = 0.3;
+const PEDAL_FINAL: f64 = 0.3;
+
+fn set_der(f: &Fmu, v: Vr, d: f64) -> c_int {
+    let o: c_int = 1;
+    unsafe { (f.fmi.api.fmi2SetRealInputDerivatives)(f.c, &v, 1, &o, &d) }
+}
+
+/// The internal pedal ramp (value, rate) at t, right-continuous.
+fn pedal(t: f64) -> (f64, f64) {
+    let eps = 1e-12;
+    if t + eps < T0 {
+        (0.0, 0.0)
+    } else if t + eps < T0 + RAMP {
+        (PEDAL_FINAL * (t - T0) / RAMP, PEDAL_FINAL / RAMP)
+    } else {
+        (PEDAL_FINAL, 0.0)
+    }
+}
+
+/// Runs to t1 with steps h; with `outside` the pedal comes from the input (with or without
+/// derivatives). Returns the rows of OUT after each step.
+fn run(outside: Option<bool>, t1: f64, h: f64) -> Vec<Vec<f64>> {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "inputs");
+    if outside.is_some() {
+        assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
+    }
+    f.init(Some(t1));
+    let n = (t1 / h).round() as usize;
+    let mut rows = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f64 * h;
+        if let Some(with_der) = outside {
+            let (u, du) = pedal(t);
+            assert_eq!(f.set_real(vr::BRAKE_PEDAL, u), OK);
+            if with_der {
+                assert_eq!(set_der(&f, vr::BRAKE_PEDAL, du), OK, "{:?}", f.errors());
+            }
+        }
+        assert_eq!(f.step(t, h), OK, "{:?}", f.errors());
+        rows.push(f.reals(&OUT));
+    }
+    rows
+}
+
+fn max_err(a: &[Vec<f64>], b: &[Vec<f64>], col: usize) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x[col] - y[col]).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn outside_pedal_with_derivatives_reproduces_the_internal_ramp() {
+    let h = 1e-3;
+    let internal = run(None, 0.6, h);
+    let with_der = run(Some(true), 0.6, h);
+    let hold = run(Some(false), 0.6, h);
+    let (ev, ea, eh) = (max_err(&internal, &with_der, 0), max_err(&internal, &with_der, 1), max_err(&internal, &with_der, 2));
+    let (hv, ha, hh) = (max_err(&internal, &hold, 0), max_err(&internal, &hold, 1), max_err(&internal, &hold, 2));
+    println!("h = {h}: first-order input: |dv| {ev:.3e} m/s, |da| {ea:.3e} m/s2, |dT_hyd| {eh:.3e} N.m");
+    println!("h = {h}: zero-order hold:   |dv| {hv:.3e} m/s, |da| {ha:.3e} m/s2, |dT_hyd| {hh:.3e} N.m");
+    // v and T_hyd to the integrator tolerance; a (with its backlash ringing, |a| ~ 1 m/s2) to < 1 %
+    assert!(ev < 1e-5 && ea < 1e-2 && eh < 1e-6, "{ev} {ea} {eh}");
+    // the hold lags the ramp by up to one step: a larger error, which the derivatives remove
+    assert!(hh > 100.0 * eh.max(1e-9) && hv > ev, "{hh} {eh} {hv} {ev}");
+}
+
+#[test]
+fn inputs_are_ignored_unless_switched_on() {
+    let fmi = Fmi::load();
+    let a = Fmu::new(&fmi, "a");
+    let b = Fmu::new(&fmi, "b");
+    a.init(Some(0.3));
+    b.init(Some(0.3));
+    assert_eq!(b.set_real(vr::BRAKE_PEDAL, 1.0), OK);
+    assert_eq!(b.set_real(vr::T_M_CMD, -100.0), OK);
+    let ra = a.run(0.0, 0.3, 1e-3, &OUT);
+    let rb = b.run(0.0, 0.3, 1e-3, &OUT);
+    assert_eq!(ra, rb);
+    // inputs read back
+    assert_eq!(b.reals(&[vr::BRAKE_PEDAL, vr::T_M_CMD]), vec![1.0, -100.0]);
+}
+
+#[test]
+fn external_torque_command_goes_through_the_motor_envelope() {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "ext");
+    assert_eq!(f.set_int(vr::SHAPER, 5), OK);
+    f.init(Some(0.1));
+    // start value T_m_cmd = T_md: the standard motor-driven stage
+    assert_eq!(f.reals(&[vr::T_M_CMD, vr::T_M]), vec![50.0, 50.0]);
+    assert_eq!(f.set_real(vr::T_M_CMD, 20.0), OK);
+    // direct feedthrough: T_m follows at once
+    assert_eq!(f.reals(&[vr::T_M])[0], 20.0);
+    f.run(0.0, 0.01, 1e-3, &OUT);
+    assert_eq!(f.reals(&[vr::T_M])[0], 20.0);
+    // far beyond the envelope: the power limit P / omega_s applies (about 63 N.m at 80 km/h)
+    assert_eq!(f.set_real(vr::T_M_CMD, 1000.0), OK);
+    let r = f.reals(&[vr::T_M, vr::MOTOR_SPEED, vr::MOTOR_MAX_POWER]);
+    assert!((r[0] - r[2] / r[1]).abs() < 1e-9 && r[0] < 100.0, "{r:?}");
+    // a ramp command through the derivative: linear over the step
+    assert_eq!(f.set_real(vr::T_M_CMD, 0.0), OK);
+    assert_eq!(set_der(&f, vr::T_M_CMD, -1000.0), OK);
+    assert_eq!(f.step(0.01, 0.01), OK);
+    let tm = f.reals(&[vr::T_M])[0];
+    assert!((tm + 10.0).abs() < 1e-9, "{tm}");
+}
+
+#[test]
+fn bad_input_values_are_refused_by_name_and_the_state_is_kept() {
+    let fmi = Fmi::load();
+    for (v, x, needle) in [
+        (vr::BRAKE_PEDAL, 1.5, "input brake_pedal = 1.5 is out of range: allowed [0, 1]"),
+        (vr::BRAKE_PEDAL, -0.1, "allowed [0, 1]"),
+        (vr::BRAKE_PEDAL, f64::NAN, "input brake_pedal value = NaN is not finite"),
+        (vr::T_M_CMD, f64::INFINITY, "input T_m_cmd value = inf is not finite"),
+    ] {
+        let f = Fmu::new(&fmi, "bad");
+        assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
+        f.init(Some(1.0));
+        assert_eq!(f.set_real(vr::BRAKE_PEDAL, 0.2), OK);
+        f.run(0.0, 0.05, 1e-3, &OUT);
+        let before = f.reals(&OUT);
+        assert_eq!(f.set_real(v, x), ERROR, "{x}");
+        assert!(
+            f.errors().iter().any(|m| m.message.contains(needle)),
+            "{needle}: {:?}",
+            f.errors()
+        );
+        // the state is kept: same outputs, same input value
+        assert_eq!(f.reals(&OUT), before);
+        assert_eq!(f.reals(&[vr::BRAKE_PEDAL])[0], 0.2);
+    }
+    let f = Fmu::new(&fmi, "bad_der");
+    f.init(Some(1.0));
+    assert_eq!(set_der(&f, vr::BRAKE_PEDAL, f64::NAN), ERROR);
+    assert!(f.errors().iter().any(|m| m.message.contains("brake_pedal derivative")));
+    let g = Fmu::new(&fmi, "der_of_output");
+    g.init(Some(1.0));
+    assert_eq!(set_der(&g, vr::V, 1.0), ERROR);
+    assert!(g.errors().iter().any(|m| m.message.contains("not an input")));
+}
+
+#[test]
+fn inputs_are_part_of_the_fmu_state() {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "state");
+    assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
+    assert_eq!(f.set_int(vr::SHAPER, 5), OK);
+    f.init(Some(1.0));
+    f.run(0.0, 0.2, 1e-3, &OUT);
+    assert_eq!(f.set_real(vr::BRAKE_PEDAL, 0.1), OK);
+    assert_eq!(set_der(&f, vr::BRAKE_PEDAL, 0.5), OK);
+    assert_eq!(f.set_real(vr::T_M_CMD, -20.0), OK);
+    let st = f.get_state();
+    let bytes = f.serialize(st);
+    assert_eq!(f.step(0.2, 0.01), OK);
+    let first = f.reals(&OUT);
+    // change the inputs, then go back: the same step gives the same result
+    assert_eq!(f.set_real(vr::BRAKE_PEDAL, 0.9), OK);
+    assert_eq!(f.set_real(vr::T_M_CMD, 30.0), OK);
+    assert_eq!(f.set_state(st), OK);
+    assert_eq!(f.reals(&[vr::BRAKE_PEDAL, vr::T_M_CMD]), vec![0.1, -20.0]);
+    assert_eq!(f.step(0.2, 0.01), OK);
+    assert_eq!(f.reals(&OUT), first);
+    f.free_state(st);
+    // serialized, into another instance (its parameters come with the state)
+    let g = Fmu::new(&fmi, "other");
+    g.init(Some(1.0));
+    let (s, st2) = g.deserialize(&bytes);
+    assert_eq!(s, OK, "{:?}", g.errors());
+    assert_eq!(g.set_state(st2), OK);
+    assert_eq!(g.reals(&[vr::BRAKE_PEDAL, vr::T_M_CMD]), vec![0.1, -20.0]);
+    assert_eq!(g.step(0.2, 0.01), OK);
+    assert_eq!(g.reals(&OUT), first);
+    g.free_state(st2);
+    // z follows the pedal ramp: 0.35 * (0.1 + 0.5 * 0.01) / 0.3
+    let z = g.reals(&[vr::Z])[0];
+    assert!((z - 0.35 * 0.105 / 0.3).abs() < 1e-12, "{z}");
+}
+
+#[test]
+fn model_structure_lists_the_direct_dependencies() {
+    let xml = pgep::fmi2::MODEL_DESCRIPTION_XML;
+    assert!(xml.contains(r#"canInterpolateInputs="true""#));
+    let idx = |name: &str| {
+        pgep::fmi2::vars::VARIABLES.iter().position(|v| v.name == name).unwrap() + 1
+    };
+    let (bp, tc) = (idx("brake_pedal"), idx("T_m_cmd"));
+    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies="{bp} {tc}"/>"#, idx("T_m"))));
+    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies="{bp}"/>"#, idx("z"))));
+    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies=""/>"#, idx("v"))));
+    assert!(xml.contains(r#"name="brake_pedal" valueReference="300" description="#));
+    assert!(!xml.contains(r#"causality="input" variability="continuous" initial"#));
+}
