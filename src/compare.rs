@@ -428,11 +428,22 @@ pub fn run_report(o: &CompareArgs, log: &mut dyn FnMut(&str)) -> Result<String, 
         }
         for r in reports.iter().filter(|r| r.base == set) {
             let q = params_from_report(r)?;
-            let vars: Vec<String> = r
+            let mut vars: Vec<String> = r
                 .variables
                 .iter()
                 .map(|(k, v)| format!("{k} = {v:.4}"))
                 .collect();
+            // fixed options of the run that are not decision variables (e.g. zv_shape_regen)
+            for (k, v) in &r.overrides {
+                let shaper_key =
+                    matches!(k.as_str(), "shaper" | "hydraulic_fill") || k.starts_with("ts_");
+                if !shaper_key
+                    && !r.variables.contains_key(k)
+                    && !crate::optimize::report::metric_only_key(k)
+                {
+                    vars.push(format!("{k} = {v}"));
+                }
+            }
             optima.push((
                 format!(
                     "optimum {} ({}x{}){}: {}",

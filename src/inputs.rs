@@ -24,7 +24,11 @@ pub struct Ramp {
 impl Ramp {
     /// A constant signal.
     pub fn constant(value: f64) -> Self {
-        Ramp { t_ref: 0.0, value, rate: 0.0 }
+        Ramp {
+            t_ref: 0.0,
+            value,
+            rate: 0.0,
+        }
     }
 
     /// Value and slope at time t.

@@ -56,7 +56,10 @@ fn run(outside: Option<bool>, t1: f64, h: f64) -> Vec<Vec<f64>> {
 }
 
 fn max_err(a: &[Vec<f64>], b: &[Vec<f64>], col: usize) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x[col] - y[col]).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x[col] - y[col]).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -65,10 +68,22 @@ fn outside_pedal_with_derivatives_reproduces_the_internal_ramp() {
     let internal = run(None, 0.6, h);
     let with_der = run(Some(true), 0.6, h);
     let hold = run(Some(false), 0.6, h);
-    let (ev, ea, eh) = (max_err(&internal, &with_der, 0), max_err(&internal, &with_der, 1), max_err(&internal, &with_der, 2));
-    let (hv, ha, hh) = (max_err(&internal, &hold, 0), max_err(&internal, &hold, 1), max_err(&internal, &hold, 2));
-    println!("h = {h}: first-order input: |dv| {ev:.3e} m/s, |da| {ea:.3e} m/s2, |dT_hyd| {eh:.3e} N.m");
-    println!("h = {h}: zero-order hold:   |dv| {hv:.3e} m/s, |da| {ha:.3e} m/s2, |dT_hyd| {hh:.3e} N.m");
+    let (ev, ea, eh) = (
+        max_err(&internal, &with_der, 0),
+        max_err(&internal, &with_der, 1),
+        max_err(&internal, &with_der, 2),
+    );
+    let (hv, ha, hh) = (
+        max_err(&internal, &hold, 0),
+        max_err(&internal, &hold, 1),
+        max_err(&internal, &hold, 2),
+    );
+    println!(
+        "h = {h}: first-order input: |dv| {ev:.3e} m/s, |da| {ea:.3e} m/s2, |dT_hyd| {eh:.3e} N.m"
+    );
+    println!(
+        "h = {h}: zero-order hold:   |dv| {hv:.3e} m/s, |da| {ha:.3e} m/s2, |dT_hyd| {hh:.3e} N.m"
+    );
     // v and T_hyd to the integrator tolerance; a (with its backlash ringing, |a| ~ 1 m/s2) to < 1 %
     assert!(ev < 1e-5 && ea < 1e-2 && eh < 1e-6, "{ev} {ea} {eh}");
     // the hold lags the ramp by up to one step: a larger error, which the derivatives remove
@@ -120,10 +135,22 @@ fn external_torque_command_goes_through_the_motor_envelope() {
 fn bad_input_values_are_refused_by_name_and_the_state_is_kept() {
     let fmi = Fmi::load();
     for (v, x, needle) in [
-        (vr::BRAKE_PEDAL, 1.5, "input brake_pedal = 1.5 is out of range: allowed [0, 1]"),
+        (
+            vr::BRAKE_PEDAL,
+            1.5,
+            "input brake_pedal = 1.5 is out of range: allowed [0, 1]",
+        ),
         (vr::BRAKE_PEDAL, -0.1, "allowed [0, 1]"),
-        (vr::BRAKE_PEDAL, f64::NAN, "input brake_pedal value = NaN is not finite"),
-        (vr::T_M_CMD, f64::INFINITY, "input T_m_cmd value = inf is not finite"),
+        (
+            vr::BRAKE_PEDAL,
+            f64::NAN,
+            "input brake_pedal value = NaN is not finite",
+        ),
+        (
+            vr::T_M_CMD,
+            f64::INFINITY,
+            "input T_m_cmd value = inf is not finite",
+        ),
     ] {
         let f = Fmu::new(&fmi, "bad");
         assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
@@ -144,11 +171,17 @@ fn bad_input_values_are_refused_by_name_and_the_state_is_kept() {
     let f = Fmu::new(&fmi, "bad_der");
     f.init(Some(1.0));
     assert_eq!(set_der(&f, vr::BRAKE_PEDAL, f64::NAN), ERROR);
-    assert!(f.errors().iter().any(|m| m.message.contains("brake_pedal derivative")));
+    assert!(f
+        .errors()
+        .iter()
+        .any(|m| m.message.contains("brake_pedal derivative")));
     let g = Fmu::new(&fmi, "der_of_output");
     g.init(Some(1.0));
     assert_eq!(set_der(&g, vr::V, 1.0), ERROR);
-    assert!(g.errors().iter().any(|m| m.message.contains("not an input")));
+    assert!(g
+        .errors()
+        .iter()
+        .any(|m| m.message.contains("not an input")));
 }
 
 #[test]
@@ -194,12 +227,25 @@ fn model_structure_lists_the_direct_dependencies() {
     let xml = pgep::fmi2::MODEL_DESCRIPTION_XML;
     assert!(xml.contains(r#"canInterpolateInputs="true""#));
     let idx = |name: &str| {
-        pgep::fmi2::vars::VARIABLES.iter().position(|v| v.name == name).unwrap() + 1
+        pgep::fmi2::vars::VARIABLES
+            .iter()
+            .position(|v| v.name == name)
+            .unwrap()
+            + 1
     };
     let (bp, tc) = (idx("brake_pedal"), idx("T_m_cmd"));
-    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies="{bp} {tc}"/>"#, idx("T_m"))));
-    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies="{bp}"/>"#, idx("z"))));
-    assert!(xml.contains(&format!(r#"<Unknown index="{}" dependencies=""/>"#, idx("v"))));
+    assert!(xml.contains(&format!(
+        r#"<Unknown index="{}" dependencies="{bp} {tc}"/>"#,
+        idx("T_m")
+    )));
+    assert!(xml.contains(&format!(
+        r#"<Unknown index="{}" dependencies="{bp}"/>"#,
+        idx("z")
+    )));
+    assert!(xml.contains(&format!(
+        r#"<Unknown index="{}" dependencies=""/>"#,
+        idx("v")
+    )));
     assert!(xml.contains(r#"name="brake_pedal" valueReference="300" description="#));
     assert!(!xml.contains(r#"causality="input" variability="continuous" initial"#));
 }
