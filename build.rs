@@ -849,9 +849,15 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
                 .depends
                 .iter()
                 .map(|d| {
-                    match vars.iter().position(|w| &w.name == d && w.causality == "input") {
+                    match vars
+                        .iter()
+                        .position(|w| &w.name == d && w.causality == "input")
+                    {
                         Some(j) => (j + 1).to_string(),
-                        None => fail(format!("{}: depends on {d:?}, which is not an input", v.name)),
+                        None => fail(format!(
+                            "{}: depends on {d:?}, which is not an input",
+                            v.name
+                        )),
                     }
                 })
                 .collect();

@@ -15,7 +15,10 @@ fn run(p: &Params, rtol: f64, t_end: f64) -> Simulation {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("standard_scenario_1s");
     g.sample_size(10);
-    for (name, shaper) in [("conventional", ShaperKind::Conventional), ("tsrbm", ShaperKind::Tsrbm)] {
+    for (name, shaper) in [
+        ("conventional", ShaperKind::Conventional),
+        ("tsrbm", ShaperKind::Tsrbm),
+    ] {
         for rtol in [1e-8, 1e-9] {
             let mut p = Params::reference();
             p.shaper = shaper;
@@ -25,7 +28,9 @@ fn bench(c: &mut Criterion) {
                 "{name} rtol {rtol:e}: {} RHS evaluations, {} accepted, {} rejected, {} events per simulated second",
                 st.rhs_evals, st.accepted, st.rejected, st.events
             );
-            g.bench_function(format!("{name}_rtol{rtol:e}"), |b| b.iter(|| black_box(run(&p, rtol, 1.0).time())));
+            g.bench_function(format!("{name}_rtol{rtol:e}"), |b| {
+                b.iter(|| black_box(run(&p, rtol, 1.0).time()))
+            });
         }
     }
     g.finish();

@@ -120,7 +120,10 @@ fn inv_involute(y: f64) -> f64 {
 /// (`f64::INFINITY` for an internal gear), profile shifts x1, x2 (§4.3).
 pub fn iso_c_th(zn1: f64, zn2: f64, x1: f64, x2: f64) -> f64 {
     let inv2 = if zn2.is_finite() { 1.0 / zn2 } else { 0.0 };
-    let q = 0.04723 + 0.15551 / zn1 + 0.25791 * inv2 - 0.00635 * x1 - 0.11654 * x1 / zn1 - 0.00193 * x2
+    let q = 0.04723 + 0.15551 / zn1 + 0.25791 * inv2
+        - 0.00635 * x1
+        - 0.11654 * x1 / zn1
+        - 0.00193 * x2
         - 0.24188 * x2 * inv2
         + 0.00529 * x1 * x1
         + 0.00182 * x2 * x2;
@@ -188,7 +191,11 @@ pub fn contact_line_harmonics(
 pub fn sin_cos_cycles(x: f64) -> (f64, f64) {
     // round to nearest quarter cycle without libm: |x| is bounded (mesh cycles of one run)
     let q4 = 4.0 * x;
-    let qi = if q4 >= 0.0 { (q4 + 0.5) as i64 } else { (q4 - 0.5) as i64 };
+    let qi = if q4 >= 0.0 {
+        (q4 + 0.5) as i64
+    } else {
+        (q4 - 0.5) as i64
+    };
     let r = 2.0 * PI * (x - qi as f64 * 0.25);
     let r2 = r * r;
     // sin r = r (1 - r²/3! + r⁴/5! - ...), cos r = 1 - r²/2! + r⁴/4! - ...
@@ -200,7 +207,8 @@ pub fn sin_cos_cycles(x: f64) -> (f64, f64) {
                         + r2 * (1.0 / 362880.0
                             + r2 * (-1.0 / 39916800.0
                                 + r2 * (1.0 / 6227020800.0
-                                    + r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0)))))))));
+                                    + r2 * (-1.0 / 1307674368000.0
+                                        + r2 * (1.0 / 355687428096000.0)))))))));
     let c = 1.0
         + r2 * (-0.5
             + r2 * (1.0 / 24.0
@@ -243,7 +251,11 @@ impl GearSet {
         let (rs, rp, rr) = (mt * zs / 2.0, mt * zp / 2.0, mt * zr / 2.0);
         let (rbs, rbp, rbr) = (rs * at.cos(), rp * at.cos(), rr * at.cos());
         let pbt = PI * mt * at.cos();
-        let (xs, xp, xr) = (p.profile_shift_sun, p.profile_shift_planet, p.profile_shift_ring);
+        let (xs, xp, xr) = (
+            p.profile_shift_sun,
+            p.profile_shift_planet,
+            p.profile_shift_ring,
+        );
         // working transverse pressure angles (equal to α_t without profile shift)
         let awt_sp = inv_involute(involute(at) + 2.0 * an.tan() * (xs + xp) / (zs + zp));
         let awt_rp = inv_involute(involute(at) + 2.0 * an.tan() * (xr - xp) / (zr - zp));
@@ -270,9 +282,15 @@ impl GearSet {
         let zn = |z: f64| z / (bb.cos().powi(2) * beta.cos());
         let c_fac = p.iso_C_M * p.iso_C_R * p.iso_C_B * beta.cos();
         let (c_sp, c_rp) = if zp <= zs {
-            (iso_c_th(zn(zp), zn(zs), xp, xs) * c_fac, iso_c_th(zn(zp), f64::INFINITY, xp, xr) * c_fac)
+            (
+                iso_c_th(zn(zp), zn(zs), xp, xs) * c_fac,
+                iso_c_th(zn(zp), f64::INFINITY, xp, xr) * c_fac,
+            )
         } else {
-            (iso_c_th(zn(zs), zn(zp), xs, xp) * c_fac, iso_c_th(zn(zp), f64::INFINITY, xp, xr) * c_fac)
+            (
+                iso_c_th(zn(zs), zn(zp), xs, xp) * c_fac,
+                iso_c_th(zn(zp), f64::INFINITY, xp, xr) * c_fac,
+            )
         };
         let cga_sp = c_sp * (0.75 * eps_sp + 0.25);
         let cga_rp = c_rp * (0.75 * eps_rp + 0.25);
@@ -308,8 +326,14 @@ impl GearSet {
                 ));
             }
         }
-        let phase_sun: Vec<f64> = angles.iter().map(|&psi| frac(zs * psi / (2.0 * PI))).collect();
-        let phase_ring: Vec<f64> = angles.iter().map(|&psi| frac(-zr * psi / (2.0 * PI))).collect();
+        let phase_sun: Vec<f64> = angles
+            .iter()
+            .map(|&psi| frac(zs * psi / (2.0 * PI)))
+            .collect();
+        let phase_ring: Vec<f64> = angles
+            .iter()
+            .map(|&psi| frac(-zr * psi / (2.0 * PI)))
+            .collect();
 
         // backlash (§4.2): half backlash along the transverse LOA
         let db = p.backlash_normal_total_mm * mm / (2.0 * bb.cos());
@@ -394,27 +418,122 @@ mod tests {
         let g = GearSet::new(&f.params);
         let d = |k: &str| f.derived[k];
         let r = 1e-3;
-        close("m_t", g.transverse_module * 1e3, d("derived_transverse_module_mm"), r);
-        close("alpha_t", g.transverse_pressure_angle.to_degrees(), d("derived_transverse_pressure_angle_deg"), r);
-        close("beta_b", g.base_helix_angle.to_degrees(), d("derived_base_helix_angle_deg"), r);
-        close("r_s", g.pitch_radius_sun * 1e3, d("derived_pitch_radius_sun_mm"), r);
-        close("r_p", g.pitch_radius_planet * 1e3, d("derived_pitch_radius_planet_mm"), r);
-        close("r_r", g.pitch_radius_ring * 1e3, d("derived_pitch_radius_ring_mm"), r);
-        close("r_bs", g.base_radius_sun * 1e3, d("derived_base_radius_sun_mm"), r);
-        close("r_bp", g.base_radius_planet * 1e3, d("derived_base_radius_planet_mm"), r);
-        close("r_br", g.base_radius_ring * 1e3, d("derived_base_radius_ring_mm"), r);
-        close("r_c", g.carrier_radius * 1e3, d("derived_center_distance_mm"), r);
-        close("p_bt", g.base_pitch * 1e3, d("derived_transverse_base_pitch_mm"), r);
-        close("eps_sp", g.contact_ratio_sp, d("derived_contact_ratio_profile_sp"), r);
-        close("eps_rp", g.contact_ratio_rp, d("derived_contact_ratio_profile_rp"), r);
-        close("eps_b", g.overlap_ratio, d("derived_contact_ratio_overlap"), r);
-        close("ratio", g.ratio_sun_to_carrier(), d("derived_ratio_sun_to_carrier"), r);
-        close("c_ga_sp", g.c_gamma_alpha_sp, d("derived_c_gamma_alpha_sp_N_per_mm_um"), r);
-        close("c_ga_rp", g.c_gamma_alpha_rp, d("derived_c_gamma_alpha_rp_N_per_mm_um"), r);
+        close(
+            "m_t",
+            g.transverse_module * 1e3,
+            d("derived_transverse_module_mm"),
+            r,
+        );
+        close(
+            "alpha_t",
+            g.transverse_pressure_angle.to_degrees(),
+            d("derived_transverse_pressure_angle_deg"),
+            r,
+        );
+        close(
+            "beta_b",
+            g.base_helix_angle.to_degrees(),
+            d("derived_base_helix_angle_deg"),
+            r,
+        );
+        close(
+            "r_s",
+            g.pitch_radius_sun * 1e3,
+            d("derived_pitch_radius_sun_mm"),
+            r,
+        );
+        close(
+            "r_p",
+            g.pitch_radius_planet * 1e3,
+            d("derived_pitch_radius_planet_mm"),
+            r,
+        );
+        close(
+            "r_r",
+            g.pitch_radius_ring * 1e3,
+            d("derived_pitch_radius_ring_mm"),
+            r,
+        );
+        close(
+            "r_bs",
+            g.base_radius_sun * 1e3,
+            d("derived_base_radius_sun_mm"),
+            r,
+        );
+        close(
+            "r_bp",
+            g.base_radius_planet * 1e3,
+            d("derived_base_radius_planet_mm"),
+            r,
+        );
+        close(
+            "r_br",
+            g.base_radius_ring * 1e3,
+            d("derived_base_radius_ring_mm"),
+            r,
+        );
+        close(
+            "r_c",
+            g.carrier_radius * 1e3,
+            d("derived_center_distance_mm"),
+            r,
+        );
+        close(
+            "p_bt",
+            g.base_pitch * 1e3,
+            d("derived_transverse_base_pitch_mm"),
+            r,
+        );
+        close(
+            "eps_sp",
+            g.contact_ratio_sp,
+            d("derived_contact_ratio_profile_sp"),
+            r,
+        );
+        close(
+            "eps_rp",
+            g.contact_ratio_rp,
+            d("derived_contact_ratio_profile_rp"),
+            r,
+        );
+        close(
+            "eps_b",
+            g.overlap_ratio,
+            d("derived_contact_ratio_overlap"),
+            r,
+        );
+        close(
+            "ratio",
+            g.ratio_sun_to_carrier(),
+            d("derived_ratio_sun_to_carrier"),
+            r,
+        );
+        close(
+            "c_ga_sp",
+            g.c_gamma_alpha_sp,
+            d("derived_c_gamma_alpha_sp_N_per_mm_um"),
+            r,
+        );
+        close(
+            "c_ga_rp",
+            g.c_gamma_alpha_rp,
+            d("derived_c_gamma_alpha_rp_N_per_mm_um"),
+            r,
+        );
         close("k_sp", g.k_mean_sp, d("derived_k_mean_sp_N_per_m"), r);
         close("k_rp", g.k_mean_rp, d("derived_k_mean_rp_N_per_m"), r);
-        close("db", g.half_backlash_sun * 1e3, d("derived_half_backlash_transverse_loa_mm"), r);
-        close("J_sun", g.sun_gear_inertia, d("derived_sun_gear_inertia_kg_m2"), r);
+        close(
+            "db",
+            g.half_backlash_sun * 1e3,
+            d("derived_half_backlash_transverse_loa_mm"),
+            r,
+        );
+        close(
+            "J_sun",
+            g.sun_gear_inertia,
+            d("derived_sun_gear_inertia_kg_m2"),
+            r,
+        );
         close(
             "J_s",
             g.sun_gear_inertia + f.params.motor_rotor_inertia_kg_m2,
@@ -422,7 +541,12 @@ mod tests {
             r,
         );
         close("m_p", g.planet_mass, d("derived_planet_mass_kg"), r);
-        close("J_p", g.planet_inertia, d("derived_planet_inertia_kg_m2"), r);
+        close(
+            "J_p",
+            g.planet_inertia,
+            d("derived_planet_inertia_kg_m2"),
+            r,
+        );
         close("J_r", g.ring_inertia, d("derived_ring_inertia_kg_m2"), r);
         // ISO c' of the spec table (§4.3)
         close("c'_sp", g.c_prime_sp, 13.27, 2e-3);
@@ -438,10 +562,30 @@ mod tests {
         let a_rp = [0.00608, -0.00294, -0.00370];
         let b_rp = [-0.00908, -0.00713, -0.00074];
         for j in 0..3 {
-            assert!((g.harmonics_sp.a[j] - a_sp[j]).abs() < 6e-6, "A_sp{}: {:?}", j + 1, g.harmonics_sp);
-            assert!((g.harmonics_sp.b[j] - b_sp[j]).abs() < 6e-6, "B_sp{}: {:?}", j + 1, g.harmonics_sp);
-            assert!((g.harmonics_rp.a[j] - a_rp[j]).abs() < 6e-6, "A_rp{}: {:?}", j + 1, g.harmonics_rp);
-            assert!((g.harmonics_rp.b[j] - b_rp[j]).abs() < 6e-6, "B_rp{}: {:?}", j + 1, g.harmonics_rp);
+            assert!(
+                (g.harmonics_sp.a[j] - a_sp[j]).abs() < 6e-6,
+                "A_sp{}: {:?}",
+                j + 1,
+                g.harmonics_sp
+            );
+            assert!(
+                (g.harmonics_sp.b[j] - b_sp[j]).abs() < 6e-6,
+                "B_sp{}: {:?}",
+                j + 1,
+                g.harmonics_sp
+            );
+            assert!(
+                (g.harmonics_rp.a[j] - a_rp[j]).abs() < 6e-6,
+                "A_rp{}: {:?}",
+                j + 1,
+                g.harmonics_rp
+            );
+            assert!(
+                (g.harmonics_rp.b[j] - b_rp[j]).abs() < 6e-6,
+                "B_rp{}: {:?}",
+                j + 1,
+                g.harmonics_rp
+            );
         }
     }
 

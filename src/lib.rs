@@ -14,6 +14,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod compare;
+pub mod fmi2;
 pub mod gear;
 pub mod inputs;
 pub mod metrics;
@@ -25,4 +26,3 @@ pub mod shaper;
 pub mod sim;
 pub mod solver;
 pub mod vehicle;
-pub mod fmi2;

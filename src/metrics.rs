@@ -207,7 +207,12 @@ pub fn compute(rec: &[Outputs], dt: f64, p: &Params, half_backlash_sun: f64) -> 
     };
     let ws = window(t_first, dt, n, p.metric_speed_window_s);
     let pp = |f: &dyn Fn(usize) -> f64| {
-        let (lo, hi) = ws.clone().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
+        let (lo, hi) = ws
+            .clone()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                (l.min(x), h.max(x))
+            });
         hi - lo
     };
     let i_tot = p.final_drive_ratio * (1.0 + p.z_ring as f64 / p.z_sun as f64);
@@ -223,7 +228,10 @@ pub fn compute(rec: &[Outputs], dt: f64, p: &Params, half_backlash_sun: f64) -> 
     let v_motor = |i: usize| r_w * rec[i].w_sun / i_tot;
     let t0 = p.transition_time_s;
     let after: Vec<usize> = (0..n).filter(|&i| rec[i].t >= t0 - 1e-12).collect();
-    let t_tm_zero = after.iter().find(|&&i| rec[i].t_m <= 0.0).map_or(f64::NAN, |&i| rec[i].t);
+    let t_tm_zero = after
+        .iter()
+        .find(|&&i| rec[i].t_m <= 0.0)
+        .map_or(f64::NAN, |&i| rec[i].t);
     let t_lash = after
         .iter()
         .find(|&&i| (0..rec[i].n).all(|k| rec[i].delta_s[k] < -half_backlash_sun))
@@ -248,7 +256,10 @@ pub fn compute(rec: &[Outputs], dt: f64, p: &Params, half_backlash_sun: f64) -> 
         arp_planet_rms_paper: rms(p.metric_arp_window_s, &|i| rec[i].a_rp_planet_rms),
         arp_planet_rms_long: rms(p.metric_arp_window_long_s, &|i| rec[i].a_rp_planet_rms),
         speed_fluct_kmh: pp(&|i| 3.6 * (rec[i].v - rec[i].v_ref)),
-        speed_dev_max_kmh: ws.clone().map(|i| (3.6 * (rec[i].v - rec[i].v_ref)).abs()).fold(0.0, f64::max),
+        speed_dev_max_kmh: ws
+            .clone()
+            .map(|i| (3.6 * (rec[i].v - rec[i].v_ref)).abs())
+            .fold(0.0, f64::max),
         speed_fluct_hub_kmh: pp(&|i| 3.6 * (rec[i].v_hub - rec[i].v_ref)),
         speed_fluct_fd_kmh: pp(&|i| 3.6 * (rec[i].v_fd - rec[i].v_ref)),
         speed_fluct_motor_kmh: pp(&|i| 3.6 * (v_motor(i) - rec[i].v_ref)),
@@ -270,7 +281,8 @@ pub fn objective(m: &Metrics, reference: &Metrics, p: &Params) -> f64 {
     if !(m.t_lash <= guard) {
         return 10.0;
     }
-    p.kappa_jerk * m.jerk_peak_raw / reference.jerk_peak_raw + p.kappa_arp * m.arp_rms_long / reference.arp_rms_long
+    p.kappa_jerk * m.jerk_peak_raw / reference.jerk_peak_raw
+        + p.kappa_arp * m.arp_rms_long / reference.arp_rms_long
 }
 
 #[cfg(test)]
@@ -315,11 +327,22 @@ mod tests {
             })
             .collect();
         let y = sosfiltfilt(&sos, &x);
-        for (k, want) in [(0, 0.15287860887825896), (1, 0.15368058627112569), (1500, 2.494672440972084), (2999, 3.116270223108033)] {
-            assert!((y[k] - want).abs() < 1e-9 * want.abs(), "y[{k}] = {:.17} vs {want}", y[k]);
+        for (k, want) in [
+            (0, 0.15287860887825896),
+            (1, 0.15368058627112569),
+            (1500, 2.494672440972084),
+            (2999, 3.116270223108033),
+        ] {
+            assert!(
+                (y[k] - want).abs() < 1e-9 * want.abs(),
+                "y[{k}] = {:.17} vs {want}",
+                y[k]
+            );
         }
         let g = gradient(&y, 1e-4);
-        assert!((g[0] - 8.019773928667206).abs() < 1e-6 && (g[1500] - 10.770589318880308).abs() < 1e-6);
+        assert!(
+            (g[0] - 8.019773928667206).abs() < 1e-6 && (g[1500] - 10.770589318880308).abs() < 1e-6
+        );
         // a constant passes unchanged
         let c = sosfiltfilt(&sos, &vec![2.5; 500]);
         assert!(c.iter().all(|v| (v - 2.5).abs() < 1e-9), "{:?}", &c[..3]);

@@ -275,15 +275,23 @@ impl Model {
         let i0 = p.final_drive_ratio;
         let i_tot = i0 * (1.0 + rho);
         let vehicle = Vehicle::new(&p, i_tot);
-        let (r_bs, r_bp, r_br) = (gear.base_radius_sun, gear.base_radius_planet, gear.base_radius_ring);
+        let (r_bs, r_bp, r_br) = (
+            gear.base_radius_sun,
+            gear.base_radius_planet,
+            gear.base_radius_ring,
+        );
         let kappa_p = (r_br - r_bp) / r_bp;
         let j_sun = p.motor_rotor_inertia_kg_m2 + gear.sun_gear_inertia;
         let j_ring = gear.ring_inertia;
         let j_planet = gear.planet_inertia;
-        let j_carrier = p.carrier_inertia_kg_m2 + n as f64 * gear.planet_mass * gear.carrier_radius.powi(2);
+        let j_carrier =
+            p.carrier_inertia_kg_m2 + n as f64 * gear.planet_mass * gear.carrier_radius.powi(2);
         let j_vehicle = p.rotating_mass_coeff * p.vehicle_mass_kg * p.wheel_radius_m.powi(2);
         let j_eq = j_vehicle
-            + i0 * i0 * (j_carrier + (1.0 + rho).powi(2) * j_sun + n as f64 * kappa_p * kappa_p * j_planet);
+            + i0 * i0
+                * (j_carrier
+                    + (1.0 + rho).powi(2) * j_sun
+                    + n as f64 * kappa_p * kappa_p * j_planet);
         let compliance = if p.driveline_compliance {
             let j_fd = p.fd_output_inertia_kg_m2;
             let j_hub = p.front_hub_inertia_kg_m2;
@@ -292,7 +300,9 @@ impl Model {
                 return Err(ParamError::OutOfRange {
                     key: "front_hub_inertia_kg_m2".into(),
                     value: format!("{j_hub}"),
-                    allowed: format!("J_fd + J_h < J_v = {j_vehicle:.3} kg·m² (body inertia must stay > 0)"),
+                    allowed: format!(
+                        "J_fd + J_h < J_v = {j_vehicle:.3} kg·m² (body inertia must stay > 0)"
+                    ),
                 });
             }
             Some(Compliance {
@@ -310,8 +320,15 @@ impl Model {
         let j_wheel = compliance.map_or(j_vehicle, |c| c.j_fd);
         // mesh damping (§4.5, pairing corrected)
         let zeta = p.mesh_damping_ratio;
-        let c_sp = 2.0 * zeta * (gear.k_mean_sp * j_sun * j_planet / (j_sun * r_bp * r_bp + j_planet * r_bs * r_bs)).sqrt();
-        let c_rp = 2.0 * zeta * (gear.k_mean_rp * j_ring * j_planet / (j_ring * r_bp * r_bp + j_planet * r_br * r_br)).sqrt();
+        let c_sp = 2.0
+            * zeta
+            * (gear.k_mean_sp * j_sun * j_planet / (j_sun * r_bp * r_bp + j_planet * r_bs * r_bs))
+                .sqrt();
+        let c_rp = 2.0
+            * zeta
+            * (gear.k_mean_rp * j_ring * j_planet
+                / (j_ring * r_bp * r_bp + j_planet * r_br * r_br))
+                .sqrt();
         let n_harm = gear.harmonics_sp.a.len().min(MAX_HARMONICS);
         let mut harm_s = [(0.0, 0.0); MAX_HARMONICS];
         let mut harm_r = [(0.0, 0.0); MAX_HARMONICS];
@@ -471,7 +488,10 @@ impl Model {
 
     /// 1 + Σ_j (P_j cos jθ + Q_j sin jθ) (§4.4).
     #[inline(always)]
-    fn stiffness_factor<const J: usize>(pw: &[(f64, f64); MAX_HARMONICS], pq: &[(f64, f64); MAX_HARMONICS]) -> f64 {
+    fn stiffness_factor<const J: usize>(
+        pw: &[(f64, f64); MAX_HARMONICS],
+        pq: &[(f64, f64); MAX_HARMONICS],
+    ) -> f64 {
         let mut f = 1.0;
         for j in 0..J {
             f += pq[j].0 * pw[j].0 + pq[j].1 * pw[j].1;
@@ -482,7 +502,14 @@ impl Model {
     /// Evaluates the right-hand side at (t, y); the piecewise inputs take their branch from
     /// `t_branch` (equal to t except at breakpoints). Fills `out` with the internals.
     #[inline(always)]
-    pub fn eval<const FULL: bool>(&self, t: f64, t_branch: f64, y: &[f64], dy: &mut [f64], out: &mut Internals) {
+    pub fn eval<const FULL: bool>(
+        &self,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        out: &mut Internals,
+    ) {
         // the number of stiffness harmonics is a compile-time constant of the hot loop
         match self.n_harm {
             0 => self.eval_j::<FULL, 0>(t, t_branch, y, dy, out),
@@ -498,7 +525,14 @@ impl Model {
     }
 
     #[inline(always)]
-    fn eval_j<const FULL: bool, const J: usize>(&self, t: f64, t_branch: f64, y: &[f64], dy: &mut [f64], out: &mut Internals) {
+    fn eval_j<const FULL: bool, const J: usize>(
+        &self,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        out: &mut Internals,
+    ) {
         let l = &self.layout;
         let n = l.n;
         let nq = l.nq;
@@ -516,7 +550,8 @@ impl Model {
         let w_w = de_w + w_c * self.inv.i0;
 
         // mesh angles (§4.4): z_s (φ_s − φ_c) = z_s e_s + z_r φ_c; z_r (φ_c − φ_r)
-        let (ss, cs) = sin_cos_cycles((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI));
+        let (ss, cs) =
+            sin_cos_cycles((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI));
         let (sr, cr) = sin_cos_cycles(self.gear.z_ring * (phi_c - phi_r) * (0.5 / PI));
         let pw_s = Self::powers::<J>(cs, ss);
         let pw_r = Self::powers::<J>(cr, sr);
@@ -539,8 +574,18 @@ impl Model {
             // backlash (§4.2) and contact-only damping (§4.5)
             let (ks, in_s) = dead_zone(d_s, self.db_s);
             let (kr, in_r) = dead_zone(d_r, self.db_r);
-            let f_s = k_s * ks + if in_s || !self.contact_only { self.c_sp * dd_s } else { 0.0 };
-            let f_r = k_r * kr + if in_r || !self.contact_only { self.c_rp * dd_r } else { 0.0 };
+            let f_s = k_s * ks
+                + if in_s || !self.contact_only {
+                    self.c_sp * dd_s
+                } else {
+                    0.0
+                };
+            let f_r = k_r * kr
+                + if in_r || !self.contact_only {
+                    self.c_rp * dd_r
+                } else {
+                    0.0
+                };
             sum_fs += f_s;
             sum_fr += f_r;
             sum_carrier += (rbs + rbp) * f_s + (rbr - rbp) * f_r;
@@ -608,7 +653,9 @@ impl Model {
                     out.acc_body = acc_body;
                     out.acc_hub = acc_hub;
                 }
-                work_rate = t_m * w_s - braking.t_hyd_front * w_hub - (t_res + braking.t_hyd_rear) * omega_body;
+                work_rate = t_m * w_s
+                    - braking.t_hyd_front * w_hub
+                    - (t_res + braking.t_hyd_rear) * omega_body;
             }
             _ => {
                 let t_d = t_res + braking.t_hyd;
@@ -742,7 +789,8 @@ impl Model {
     pub fn energy(&self, y: &[f64]) -> f64 {
         let l = self.layout;
         let (_, w) = self.absolute(y);
-        let mut e = 0.5 * (self.j_sun * w[0] * w[0] + self.j_ring * w[1] * w[1] + self.j_carrier * w[2] * w[2]);
+        let mut e = 0.5
+            * (self.j_sun * w[0] * w[0] + self.j_ring * w[1] * w[1] + self.j_carrier * w[2] * w[2]);
         for i in 0..l.n {
             e += 0.5 * self.j_planet * w[3 + i] * w[3 + i];
         }
@@ -760,7 +808,9 @@ impl Model {
         if let (Some(c), Some(ib)) = (self.compliance, l.body) {
             let e_h = y[l.eh()];
             let w_hub = w[3 + l.n] + y[l.rate(l.eh())];
-            e += 0.5 * c.k_hs * e_h * e_h + 0.5 * c.j_hub * w_hub * w_hub + 0.5 * c.j_body * y[ib] * y[ib];
+            e += 0.5 * c.k_hs * e_h * e_h
+                + 0.5 * c.j_hub * w_hub * w_hub
+                + 0.5 * c.j_body * y[ib] * y[ib];
             let u = y[ib + 1];
             e += 0.5 * c.c_kappa / c.sigma * u * u;
         }
@@ -811,7 +861,8 @@ impl OdeSystem for Segment<'_> {
     #[inline]
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let mut out = Internals::default();
-        self.model.eval::<false>(t, self.t_branch, y, dydt, &mut out);
+        self.model
+            .eval::<false>(t, self.t_branch, y, dydt, &mut out);
     }
     fn n_events(&self) -> usize {
         if self.events {
@@ -867,7 +918,12 @@ mod tests {
             let mut out = Internals::default();
             m.eval::<true>(0.1, 0.1, &y, &mut dy, &mut out);
             for i in 0..n as usize {
-                assert!((out.f_s[i] - f).abs() < 1e-9 * f, "F_s {} vs {}", out.f_s[i], f);
+                assert!(
+                    (out.f_s[i] - f).abs() < 1e-9 * f,
+                    "F_s {} vs {}",
+                    out.f_s[i],
+                    f
+                );
                 assert!((out.f_r[i] - f).abs() < 1e-9 * f);
             }
             if n == 4 {
@@ -877,7 +933,11 @@ mod tests {
             assert!((phi_r + 165.42e-6).abs() < 0.05e-6, "{phi_r}");
             // every gear residual vanishes (wheel side carries the resistance imbalance only)
             for i in [Layout::ES, Layout::PR, Layout::PC] {
-                assert!(dy[m.layout.rate(i)].abs() < 3e-7, "residual {i}: {}", dy[m.layout.rate(i)]);
+                assert!(
+                    dy[m.layout.rate(i)].abs() < 3e-7,
+                    "residual {i}: {}",
+                    dy[m.layout.rate(i)]
+                );
             }
             for i in 0..n as usize {
                 assert!(dy[m.layout.rate(Layout::EP + i)].abs() < 3e-7);

@@ -59,7 +59,10 @@ pub fn mass_stiffness(m: &Model) -> (DVector<f64>, DMatrix<f64>) {
         // δ_sn = r_bs φ_s + r_bp φ_pn − (r_bs + r_bp) φ_c
         add(&[(s, m.r_bs), (p, m.r_bp), (c, -(m.r_bs + m.r_bp))], m.k_sp);
         // δ_rn = r_br φ_r − r_bp φ_pn − (r_br − r_bp) φ_c
-        add(&[(r, m.r_br), (p, -m.r_bp), (c, -(m.r_br - m.r_bp))], m.k_rp);
+        add(
+            &[(r, m.r_br), (p, -m.r_bp), (c, -(m.r_br - m.r_bp))],
+            m.k_rp,
+        );
     }
     add(&[(r, 1.0)], m.k_b1);
     add(&[(c, 1.0), (w, -m.i0)], m.k_w);
@@ -78,7 +81,10 @@ fn group(freqs: &[(f64, Vec<f64>)], rel: f64, n: usize) -> Vec<Mode> {
             }
         }
         // planet mode: sun, ring, carrier, wheel at rest
-        let central = [0, 1, 2, 3 + n].iter().map(|&i| shape[i].abs()).fold(0.0, f64::max);
+        let central = [0, 1, 2, 3 + n]
+            .iter()
+            .map(|&i| shape[i].abs())
+            .fold(0.0, f64::max);
         let planets = (0..n).map(|i| shape[3 + i].abs()).fold(0.0, f64::max);
         let kind = if *f < 1e-3 {
             "rigid"
@@ -113,7 +119,9 @@ pub fn natural_modes(m: &Model) -> Vec<Mode> {
     let mut pairs: Vec<(f64, Vec<f64>)> = (0..dof)
         .map(|i| {
             let lam = eig.eigenvalues[i].max(0.0);
-            let shape: Vec<f64> = (0..dof).map(|j| eig.eigenvectors[(j, i)] * inv_sqrt[j]).collect();
+            let shape: Vec<f64> = (0..dof)
+                .map(|j| eig.eigenvectors[(j, i)] * inv_sqrt[j])
+                .collect();
             (lam.sqrt() / (2.0 * PI), shape)
         })
         .collect();
@@ -134,7 +142,9 @@ pub fn damped_modes(params: &Params) -> Result<Vec<DampedMode>, ParamError> {
     let m = Model::new(&p)?;
     let l = m.layout;
     let y0 = m.initial_state();
-    let keep: Vec<usize> = (0..l.dim).filter(|&i| i != Layout::PC && i != l.w_ref && i != l.work).collect();
+    let keep: Vec<usize> = (0..l.dim)
+        .filter(|&i| i != Layout::PC && i != l.w_ref && i != l.work)
+        .collect();
     let nk = keep.len();
     let mut jac = DMatrix::zeros(nk, nk);
     let mut fp = vec![0.0; l.dim];
@@ -185,7 +195,14 @@ mod tests {
     fn reference_modes_n4() {
         let m = Model::new(&Params::reference()).unwrap();
         let modes = natural_modes(&m);
-        let want = [(0.0, 1), (174.089, 1), (569.18, 1), (6646.33, 1), (10805.0, 3), (11806.7, 1)];
+        let want = [
+            (0.0, 1),
+            (174.089, 1),
+            (569.18, 1),
+            (6646.33, 1),
+            (10805.0, 3),
+            (11806.7, 1),
+        ];
         assert_eq!(modes.len(), want.len(), "{modes:?}");
         for (md, (f, mult)) in modes.iter().zip(want) {
             assert_eq!(md.multiplicity, mult, "{md:?}");

@@ -192,14 +192,20 @@ impl<'de> Deserialize<'de> for LashDetection {
                     "model" => Ok(LashDetection::Model),
                     "speed" => Ok(LashDetection::Speed),
                     "time" => Ok(LashDetection::Time),
-                    _ => Err(E::custom(format!("unknown lash detection {v:?}: allowed \"model\", \"speed\", \"time\""))),
+                    _ => Err(E::custom(format!(
+                        "unknown lash detection {v:?}: allowed \"model\", \"speed\", \"time\""
+                    ))),
                 }
             }
             fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<LashDetection, E> {
                 i32::try_from(v)
                     .ok()
                     .and_then(LashDetection::from_code)
-                    .ok_or_else(|| E::custom(format!("lash detection code {v}: allowed 0 = model, 1 = speed, 2 = time")))
+                    .ok_or_else(|| {
+                        E::custom(format!(
+                            "lash detection code {v}: allowed 0 = model, 1 = speed, 2 = time"
+                        ))
+                    })
             }
             fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<LashDetection, E> {
                 self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
@@ -563,7 +569,9 @@ impl Params {
 
     /// Applies a TOML file of overrides (any subset of keys) on top of `self`.
     pub fn apply_toml_overrides(&mut self, text: &str) -> Result<(), ParamError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| ParamError::Toml(e.to_string()))?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ParamError::Toml(e.to_string()))?;
         for (k, v) in table {
             if k.starts_with("derived_") {
                 continue;
@@ -578,7 +586,11 @@ impl Params {
         match toml::Value::try_from(Params::reference()) {
             Ok(toml::Value::Table(t)) => {
                 let mut keys: Vec<String> = t.keys().cloned().collect();
-                for extra in ["planet_angles_deg", "backlash_sun_half_loa_m", "backlash_ring_half_loa_m"] {
+                for extra in [
+                    "planet_angles_deg",
+                    "backlash_sun_half_loa_m",
+                    "backlash_ring_half_loa_m",
+                ] {
                     if !keys.iter().any(|k| k == extra) {
                         keys.push(extra.to_string());
                     }
@@ -626,12 +638,12 @@ impl Params {
             (_, v) => v,
         };
         table.insert(key.to_string(), value);
-        let p: Params = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
-            ParamError::BadValue {
+        let p: Params = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::BadValue {
                 key: key.to_string(),
                 message: e.message().to_string(),
-            }
-        })?;
+            })?;
         p.validate()?;
         *self = p;
         Ok(())
@@ -640,7 +652,9 @@ impl Params {
     /// Parses `VALUE` of a command line `KEY=VALUE` as TOML, or as a plain string where it is not TOML.
     pub fn set_from_str(&mut self, key: &str, value: &str) -> Result<(), ParamError> {
         let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
-            Ok(mut t) => t.remove("x").unwrap_or(toml::Value::String(value.to_string())),
+            Ok(mut t) => t
+                .remove("x")
+                .unwrap_or(toml::Value::String(value.to_string())),
             Err(_) => toml::Value::String(value.to_string()),
         };
         self.set(key, parsed)
@@ -657,7 +671,14 @@ impl Params {
 
     /// Checks every value; the error names the key and the allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        fn rng(key: &str, v: f64, lo: f64, hi: f64, lo_open: bool, allowed: &str) -> Result<(), ParamError> {
+        fn rng(
+            key: &str,
+            v: f64,
+            lo: f64,
+            hi: f64,
+            lo_open: bool,
+            allowed: &str,
+        ) -> Result<(), ParamError> {
             let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
             if ok {
                 Ok(())
@@ -696,20 +717,72 @@ impl Params {
             });
         }
         pos("normal_module_mm", self.normal_module_mm)?;
-        rng("helix_angle_deg", self.helix_angle_deg, 0.0, 45.0, false, "0..45 deg")?;
+        rng(
+            "helix_angle_deg",
+            self.helix_angle_deg,
+            0.0,
+            45.0,
+            false,
+            "0..45 deg",
+        )?;
         pos("face_width_mm", self.face_width_mm)?;
-        rng("normal_pressure_angle_deg", self.normal_pressure_angle_deg, 10.0, 30.0, false, "10..30 deg")?;
-        rng("addendum_coeff", self.addendum_coeff, 0.0, 2.0, true, "0 < h_a* <= 2")?;
-        rng("dedendum_coeff", self.dedendum_coeff, 0.0, 2.5, true, "0 < h_f* <= 2.5")?;
-        rng("profile_shift_sun", self.profile_shift_sun, -1.0, 1.0, false, "-1..1")?;
-        rng("profile_shift_planet", self.profile_shift_planet, -1.0, 1.0, false, "-1..1")?;
-        rng("profile_shift_ring", self.profile_shift_ring, -1.0, 1.0, false, "-1..1")?;
+        rng(
+            "normal_pressure_angle_deg",
+            self.normal_pressure_angle_deg,
+            10.0,
+            30.0,
+            false,
+            "10..30 deg",
+        )?;
+        rng(
+            "addendum_coeff",
+            self.addendum_coeff,
+            0.0,
+            2.0,
+            true,
+            "0 < h_a* <= 2",
+        )?;
+        rng(
+            "dedendum_coeff",
+            self.dedendum_coeff,
+            0.0,
+            2.5,
+            true,
+            "0 < h_f* <= 2.5",
+        )?;
+        rng(
+            "profile_shift_sun",
+            self.profile_shift_sun,
+            -1.0,
+            1.0,
+            false,
+            "-1..1",
+        )?;
+        rng(
+            "profile_shift_planet",
+            self.profile_shift_planet,
+            -1.0,
+            1.0,
+            false,
+            "-1..1",
+        )?;
+        rng(
+            "profile_shift_ring",
+            self.profile_shift_ring,
+            -1.0,
+            1.0,
+            false,
+            "-1..1",
+        )?;
         if let Some(a) = &self.planet_angles_deg {
             if a.len() != self.n_planets as usize {
                 return Err(ParamError::OutOfRange {
                     key: "planet_angles_deg".into(),
                     value: format!("{a:?}"),
-                    allowed: format!("exactly n_planets = {} finite angles in degrees", self.n_planets),
+                    allowed: format!(
+                        "exactly n_planets = {} finite angles in degrees",
+                        self.n_planets
+                    ),
                 });
             }
             for &x in a {
@@ -720,10 +793,31 @@ impl Params {
         pos("iso_C_R", self.iso_C_R)?;
         pos("iso_C_B", self.iso_C_B)?;
         int("mesh_harmonics", self.mesh_harmonics, 0, 8)?;
-        rng("mesh_stiffness_scale", self.mesh_stiffness_scale, 0.0, 20.0, false, "0..20")?;
+        rng(
+            "mesh_stiffness_scale",
+            self.mesh_stiffness_scale,
+            0.0,
+            20.0,
+            false,
+            "0..20",
+        )?;
         fin("ring_sun_phase_cycles", self.ring_sun_phase_cycles)?;
-        rng("mesh_damping_ratio", self.mesh_damping_ratio, 0.0, 1.0, false, "0..1")?;
-        rng("backlash_normal_total_mm", self.backlash_normal_total_mm, 0.0, 2.0, false, "0..2 mm")?;
+        rng(
+            "mesh_damping_ratio",
+            self.mesh_damping_ratio,
+            0.0,
+            1.0,
+            false,
+            "0..1",
+        )?;
+        rng(
+            "backlash_normal_total_mm",
+            self.backlash_normal_total_mm,
+            0.0,
+            2.0,
+            false,
+            "0..2 mm",
+        )?;
         if let Some(b) = self.backlash_sun_half_loa_m {
             rng("backlash_sun_half_loa_m", b, 0.0, 1e-3, false, "0..1e-3 m")?;
         }
@@ -736,15 +830,38 @@ impl Params {
         nonneg("planet_bore_radius_mm", self.planet_bore_radius_mm)?;
         pos("ring_outer_radius_mm", self.ring_outer_radius_mm)?;
         nonneg("carrier_inertia_kg_m2", self.carrier_inertia_kg_m2)?;
-        pos("brake_B1_stiffness_Nm_per_rad", self.brake_B1_stiffness_Nm_per_rad)?;
-        rng("brake_B1_damping_ratio", self.brake_B1_damping_ratio, 0.0, 2.0, false, "0..2")?;
-        pos("output_shaft_stiffness_Nm_per_rad", self.output_shaft_stiffness_Nm_per_rad)?;
-        nonneg("output_shaft_damping_Nms_per_rad", self.output_shaft_damping_Nms_per_rad)?;
+        pos(
+            "brake_B1_stiffness_Nm_per_rad",
+            self.brake_B1_stiffness_Nm_per_rad,
+        )?;
+        rng(
+            "brake_B1_damping_ratio",
+            self.brake_B1_damping_ratio,
+            0.0,
+            2.0,
+            false,
+            "0..2",
+        )?;
+        pos(
+            "output_shaft_stiffness_Nm_per_rad",
+            self.output_shaft_stiffness_Nm_per_rad,
+        )?;
+        nonneg(
+            "output_shaft_damping_Nms_per_rad",
+            self.output_shaft_damping_Nms_per_rad,
+        )?;
         pos("final_drive_ratio", self.final_drive_ratio)?;
         pos("motor_max_power_W", self.motor_max_power_W)?;
         pos("motor_max_speed_rpm", self.motor_max_speed_rpm)?;
         pos("motor_peak_torque_Nm", self.motor_peak_torque_Nm)?;
-        rng("motor_peak_regen_torque_Nm", self.motor_peak_regen_torque_Nm, -inf, 0.0, false, "finite, <= 0")?;
+        rng(
+            "motor_peak_regen_torque_Nm",
+            self.motor_peak_regen_torque_Nm,
+            -inf,
+            0.0,
+            false,
+            "finite, <= 0",
+        )?;
         nonneg("motor_torque_lag_s", self.motor_torque_lag_s)?;
         pos("vehicle_mass_kg", self.vehicle_mass_kg)?;
         nonneg("frontal_area_m2", self.frontal_area_m2)?;
@@ -754,29 +871,102 @@ impl Params {
         nonneg("cg_height_m", self.cg_height_m)?;
         pos("cg_to_front_axle_m", self.cg_to_front_axle_m)?;
         pos("cg_to_rear_axle_m", self.cg_to_rear_axle_m)?;
-        rng("rotating_mass_coeff", self.rotating_mass_coeff, 1.0, 2.0, false, "1..2")?;
+        rng(
+            "rotating_mass_coeff",
+            self.rotating_mass_coeff,
+            1.0,
+            2.0,
+            false,
+            "1..2",
+        )?;
         pos("road_adhesion_coeff", self.road_adhesion_coeff)?;
         pos("gravity_m_per_s2", self.gravity_m_per_s2)?;
-        rng("initial_speed_kmh", self.initial_speed_kmh, 0.0, 300.0, true, "0 < v0 <= 300 km/h")?;
+        rng(
+            "initial_speed_kmh",
+            self.initial_speed_kmh,
+            0.0,
+            300.0,
+            true,
+            "0 < v0 <= 300 km/h",
+        )?;
         rng(
             "md_motor_torque_Nm",
             self.md_motor_torque_Nm,
             self.motor_peak_regen_torque_Nm,
             self.motor_peak_torque_Nm,
             false,
-            &format!("{}..{} N·m (motor envelope)", self.motor_peak_regen_torque_Nm, self.motor_peak_torque_Nm),
+            &format!(
+                "{}..{} N·m (motor envelope)",
+                self.motor_peak_regen_torque_Nm, self.motor_peak_torque_Nm
+            ),
         )?;
-        rng("transition_time_s", self.transition_time_s, 0.0, 100.0, false, "0..100 s")?;
+        rng(
+            "transition_time_s",
+            self.transition_time_s,
+            0.0,
+            100.0,
+            false,
+            "0..100 s",
+        )?;
         rng("pedal_final", self.pedal_final, 0.0, 1.0, false, "0..1")?;
         pos("pedal_ramp_s", self.pedal_ramp_s)?;
-        rng("braking_severity_final", self.braking_severity_final, 0.0, 1.2, false, "0..1.2")?;
+        rng(
+            "braking_severity_final",
+            self.braking_severity_final,
+            0.0,
+            1.2,
+            false,
+            "0..1.2",
+        )?;
         pos("sim_end_s", self.sim_end_s)?;
-        rng("electric_share_Hd_BD", self.electric_share_Hd_BD, 0.0, 1.0, false, "0..1")?;
-        rng("electric_share_Eq_BD", self.electric_share_Eq_BD, 0.0, 1.0, false, "0..1")?;
-        rng("electric_share_Ec_BD", self.electric_share_Ec_BD, 0.0, 1.0, false, "0..1")?;
-        rng("ts_delta_t_s", self.ts_delta_t_s, 0.0, 5.0, true, "0 < Δt <= 5 s")?;
-        rng("ts_u0", self.ts_u0, 0.0, 3.0, false, "0..3 (monotone cubic)")?;
-        rng("ts_u1", self.ts_u1, 0.0, 3.0, false, "0..3 (monotone cubic)")?;
+        rng(
+            "electric_share_Hd_BD",
+            self.electric_share_Hd_BD,
+            0.0,
+            1.0,
+            false,
+            "0..1",
+        )?;
+        rng(
+            "electric_share_Eq_BD",
+            self.electric_share_Eq_BD,
+            0.0,
+            1.0,
+            false,
+            "0..1",
+        )?;
+        rng(
+            "electric_share_Ec_BD",
+            self.electric_share_Ec_BD,
+            0.0,
+            1.0,
+            false,
+            "0..1",
+        )?;
+        rng(
+            "ts_delta_t_s",
+            self.ts_delta_t_s,
+            0.0,
+            5.0,
+            true,
+            "0 < Δt <= 5 s",
+        )?;
+        rng(
+            "ts_u0",
+            self.ts_u0,
+            0.0,
+            3.0,
+            false,
+            "0..3 (monotone cubic)",
+        )?;
+        rng(
+            "ts_u1",
+            self.ts_u1,
+            0.0,
+            3.0,
+            false,
+            "0..3 (monotone cubic)",
+        )?;
         fin("ts_c1", self.ts_c1)?;
         fin("ts_c2", self.ts_c2)?;
         fin("ts_c3", self.ts_c3)?;
@@ -798,17 +988,50 @@ impl Params {
             }
         }
         pos("jerk_lowpass_Hz", self.jerk_lowpass_Hz)?;
-        rng("solver_rtol", self.solver_rtol, 1e-14, 1e-2, false, "1e-14..1e-2")?;
+        rng(
+            "solver_rtol",
+            self.solver_rtol,
+            1e-14,
+            1e-2,
+            false,
+            "1e-14..1e-2",
+        )?;
         pos("solver_atol_angle_rad", self.solver_atol_angle_rad)?;
-        pos("solver_atol_rate_rad_per_s", self.solver_atol_rate_rad_per_s)?;
-        rng("max_step_mesh_fraction", self.max_step_mesh_fraction, 0.0, 10.0, true, "0 < f <= 10")?;
+        pos(
+            "solver_atol_rate_rad_per_s",
+            self.solver_atol_rate_rad_per_s,
+        )?;
+        rng(
+            "max_step_mesh_fraction",
+            self.max_step_mesh_fraction,
+            0.0,
+            10.0,
+            true,
+            "0 < f <= 10",
+        )?;
         pos("fd_output_inertia_kg_m2", self.fd_output_inertia_kg_m2)?;
         pos("front_hub_inertia_kg_m2", self.front_hub_inertia_kg_m2)?;
-        pos("halfshaft_stiffness_per_side_Nm_per_rad", self.halfshaft_stiffness_per_side_Nm_per_rad)?;
-        nonneg("halfshaft_damping_per_side_Nms_per_rad", self.halfshaft_damping_per_side_Nms_per_rad)?;
-        pos("tyre_slip_stiffness_per_tyre_N", self.tyre_slip_stiffness_per_tyre_N)?;
+        pos(
+            "halfshaft_stiffness_per_side_Nm_per_rad",
+            self.halfshaft_stiffness_per_side_Nm_per_rad,
+        )?;
+        nonneg(
+            "halfshaft_damping_per_side_Nms_per_rad",
+            self.halfshaft_damping_per_side_Nms_per_rad,
+        )?;
+        pos(
+            "tyre_slip_stiffness_per_tyre_N",
+            self.tyre_slip_stiffness_per_tyre_N,
+        )?;
         pos("tyre_relaxation_length_m", self.tyre_relaxation_length_m)?;
-        rng("rate_limit_Nm_per_s", self.rate_limit_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
+        rng(
+            "rate_limit_Nm_per_s",
+            self.rate_limit_Nm_per_s,
+            0.0,
+            1e7,
+            true,
+            "0 < rate <= 1e7 N·m/s",
+        )?;
         rng(
             "lash_hold_torque_Nm",
             self.lash_hold_torque_Nm,
@@ -817,16 +1040,75 @@ impl Params {
             false,
             "inside the motor envelope",
         )?;
-        rng("lash_rate1_Nm_per_s", self.lash_rate1_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
-        rng("lash_rate2_Nm_per_s", self.lash_rate2_Nm_per_s, 0.0, 1e7, true, "0 < rate <= 1e7 N·m/s")?;
-        rng("lash_delay_s", self.lash_delay_s, 0.0, 10.0, false, "0..10 s")?;
-        rng("lash_hold_time_s", self.lash_hold_time_s, 0.0, 10.0, false, "0..10 s")?;
-        rng("lash_hold_max_s", self.lash_hold_max_s, 0.0, 10.0, false, "0..10 s")?;
-        pos("lash_speed_threshold_rad_per_s", self.lash_speed_threshold_rad_per_s)?;
+        rng(
+            "lash_rate1_Nm_per_s",
+            self.lash_rate1_Nm_per_s,
+            0.0,
+            1e7,
+            true,
+            "0 < rate <= 1e7 N·m/s",
+        )?;
+        rng(
+            "lash_rate2_Nm_per_s",
+            self.lash_rate2_Nm_per_s,
+            0.0,
+            1e7,
+            true,
+            "0 < rate <= 1e7 N·m/s",
+        )?;
+        rng(
+            "lash_delay_s",
+            self.lash_delay_s,
+            0.0,
+            10.0,
+            false,
+            "0..10 s",
+        )?;
+        rng(
+            "lash_hold_time_s",
+            self.lash_hold_time_s,
+            0.0,
+            10.0,
+            false,
+            "0..10 s",
+        )?;
+        rng(
+            "lash_hold_max_s",
+            self.lash_hold_max_s,
+            0.0,
+            10.0,
+            false,
+            "0..10 s",
+        )?;
+        pos(
+            "lash_speed_threshold_rad_per_s",
+            self.lash_speed_threshold_rad_per_s,
+        )?;
         int("zv_order", self.zv_order, 1, 2)?;
-        rng("zv_base_rate_Nm_per_s", self.zv_base_rate_Nm_per_s, 0.0, 1e7, false, "0 (step) or a rate <= 1e7 N·m/s")?;
-        rng("zv_freq_Hz", self.zv_freq_Hz, 0.0, 1e5, false, "0 (modal analysis) or 0 < f <= 1e5 Hz")?;
-        rng("zv_damping_ratio", self.zv_damping_ratio, 0.0, 0.99, false, "0..0.99")?;
+        rng(
+            "zv_base_rate_Nm_per_s",
+            self.zv_base_rate_Nm_per_s,
+            0.0,
+            1e7,
+            false,
+            "0 (step) or a rate <= 1e7 N·m/s",
+        )?;
+        rng(
+            "zv_freq_Hz",
+            self.zv_freq_Hz,
+            0.0,
+            1e5,
+            false,
+            "0 (modal analysis) or 0 < f <= 1e5 Hz",
+        )?;
+        rng(
+            "zv_damping_ratio",
+            self.zv_damping_ratio,
+            0.0,
+            0.99,
+            false,
+            "0..0.99",
+        )?;
         Ok(())
     }
 }
@@ -834,9 +1116,15 @@ impl Params {
 impl ParamFile {
     /// Parses a complete parameter file; `derived_*` keys are collected, not treated as parameters.
     pub fn parse(text: &str) -> Result<Self, ParamError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ParamError::Toml(e.to_string()))?;
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ParamError::Toml(e.to_string()))?;
         let mut derived = BTreeMap::new();
-        let derived_keys: Vec<String> = table.keys().filter(|k| k.starts_with("derived_")).cloned().collect();
+        let derived_keys: Vec<String> = table
+            .keys()
+            .filter(|k| k.starts_with("derived_"))
+            .cloned()
+            .collect();
         for k in derived_keys {
             if let Some(v) = table.remove(&k) {
                 let x = match v {
@@ -873,35 +1161,116 @@ impl Params {
     /// Static list of all keys (used before a `Params` exists).
     fn keys_static() -> &'static [&'static str] {
         &[
-            "n_planets", "z_sun", "z_planet", "z_ring", "normal_module_mm", "helix_angle_deg",
-            "face_width_mm", "normal_pressure_angle_deg", "addendum_coeff", "dedendum_coeff",
-            "profile_shift_sun", "profile_shift_planet", "profile_shift_ring", "planet_angles_deg",
-            "iso_C_M", "iso_C_R", "iso_C_B", "mesh_harmonics", "mesh_stiffness_model",
-            "mesh_stiffness_scale", "ring_sun_phase_cycles", "mesh_damping_ratio",
-            "mesh_damping_contact_only", "backlash_normal_total_mm", "backlash_sun_half_loa_m",
-            "backlash_ring_half_loa_m", "steel_density_kg_per_m3", "motor_rotor_inertia_kg_m2",
-            "sun_bore_radius_mm", "planet_bore_radius_mm", "ring_outer_radius_mm",
-            "carrier_inertia_kg_m2", "brake_B1_stiffness_Nm_per_rad", "brake_B1_damping_ratio",
-            "output_shaft_stiffness_Nm_per_rad", "output_shaft_damping_Nms_per_rad",
-            "final_drive_ratio", "motor_max_power_W", "motor_max_speed_rpm", "motor_peak_torque_Nm",
-            "motor_peak_regen_torque_Nm", "motor_torque_lag_s", "vehicle_mass_kg", "frontal_area_m2",
-            "drag_coefficient", "rolling_resistance_coeff", "wheel_radius_m", "cg_height_m",
-            "cg_to_front_axle_m", "cg_to_rear_axle_m", "rotating_mass_coeff", "road_adhesion_coeff",
-            "gravity_m_per_s2", "air_density_note", "initial_speed_kmh", "md_motor_torque_Nm",
-            "transition_time_s", "pedal_final", "pedal_ramp_s", "braking_severity_final", "sim_end_s",
-            "electric_share_Hd_BD", "electric_share_Eq_BD", "electric_share_Ec_BD",
-            "distribution_case", "shaper", "ts_form", "ts_delta_t_s", "ts_u0", "ts_u1", "ts_c1",
-            "ts_c2", "ts_c3", "ts_c4", "kappa_jerk", "kappa_arp", "metric_arp_window_s",
-            "metric_arp_window_long_s", "metric_jerk_window_s", "metric_speed_window_s",
-            "jerk_lowpass_Hz", "solver_method", "solver_rtol", "solver_atol_angle_rad",
-            "solver_atol_rate_rad_per_s", "max_step_mesh_fraction", "driveline_compliance",
-            "fd_output_inertia_kg_m2", "front_hub_inertia_kg_m2",
-            "halfshaft_stiffness_per_side_Nm_per_rad", "halfshaft_damping_per_side_Nms_per_rad",
-            "tyre_slip_stiffness_per_tyre_N", "tyre_relaxation_length_m", "rate_limit_Nm_per_s",
-            "lash_hold_torque_Nm", "lash_rate1_Nm_per_s", "lash_rate2_Nm_per_s", "lash_delay_s",
-            "lash_detection", "lash_hold_time_s", "lash_hold_max_s", "lash_speed_threshold_rad_per_s",
-            "zv_order", "zv_base_rate_Nm_per_s", "zv_freq_Hz", "zv_damping_ratio", "zv_shape_regen", "hydraulic_fill",
-            "hydraulic_fill_drive", "brake_pedal_input",
+            "n_planets",
+            "z_sun",
+            "z_planet",
+            "z_ring",
+            "normal_module_mm",
+            "helix_angle_deg",
+            "face_width_mm",
+            "normal_pressure_angle_deg",
+            "addendum_coeff",
+            "dedendum_coeff",
+            "profile_shift_sun",
+            "profile_shift_planet",
+            "profile_shift_ring",
+            "planet_angles_deg",
+            "iso_C_M",
+            "iso_C_R",
+            "iso_C_B",
+            "mesh_harmonics",
+            "mesh_stiffness_model",
+            "mesh_stiffness_scale",
+            "ring_sun_phase_cycles",
+            "mesh_damping_ratio",
+            "mesh_damping_contact_only",
+            "backlash_normal_total_mm",
+            "backlash_sun_half_loa_m",
+            "backlash_ring_half_loa_m",
+            "steel_density_kg_per_m3",
+            "motor_rotor_inertia_kg_m2",
+            "sun_bore_radius_mm",
+            "planet_bore_radius_mm",
+            "ring_outer_radius_mm",
+            "carrier_inertia_kg_m2",
+            "brake_B1_stiffness_Nm_per_rad",
+            "brake_B1_damping_ratio",
+            "output_shaft_stiffness_Nm_per_rad",
+            "output_shaft_damping_Nms_per_rad",
+            "final_drive_ratio",
+            "motor_max_power_W",
+            "motor_max_speed_rpm",
+            "motor_peak_torque_Nm",
+            "motor_peak_regen_torque_Nm",
+            "motor_torque_lag_s",
+            "vehicle_mass_kg",
+            "frontal_area_m2",
+            "drag_coefficient",
+            "rolling_resistance_coeff",
+            "wheel_radius_m",
+            "cg_height_m",
+            "cg_to_front_axle_m",
+            "cg_to_rear_axle_m",
+            "rotating_mass_coeff",
+            "road_adhesion_coeff",
+            "gravity_m_per_s2",
+            "air_density_note",
+            "initial_speed_kmh",
+            "md_motor_torque_Nm",
+            "transition_time_s",
+            "pedal_final",
+            "pedal_ramp_s",
+            "braking_severity_final",
+            "sim_end_s",
+            "electric_share_Hd_BD",
+            "electric_share_Eq_BD",
+            "electric_share_Ec_BD",
+            "distribution_case",
+            "shaper",
+            "ts_form",
+            "ts_delta_t_s",
+            "ts_u0",
+            "ts_u1",
+            "ts_c1",
+            "ts_c2",
+            "ts_c3",
+            "ts_c4",
+            "kappa_jerk",
+            "kappa_arp",
+            "metric_arp_window_s",
+            "metric_arp_window_long_s",
+            "metric_jerk_window_s",
+            "metric_speed_window_s",
+            "jerk_lowpass_Hz",
+            "solver_method",
+            "solver_rtol",
+            "solver_atol_angle_rad",
+            "solver_atol_rate_rad_per_s",
+            "max_step_mesh_fraction",
+            "driveline_compliance",
+            "fd_output_inertia_kg_m2",
+            "front_hub_inertia_kg_m2",
+            "halfshaft_stiffness_per_side_Nm_per_rad",
+            "halfshaft_damping_per_side_Nms_per_rad",
+            "tyre_slip_stiffness_per_tyre_N",
+            "tyre_relaxation_length_m",
+            "rate_limit_Nm_per_s",
+            "lash_hold_torque_Nm",
+            "lash_rate1_Nm_per_s",
+            "lash_rate2_Nm_per_s",
+            "lash_delay_s",
+            "lash_detection",
+            "lash_hold_time_s",
+            "lash_hold_max_s",
+            "lash_speed_threshold_rad_per_s",
+            "zv_order",
+            "zv_base_rate_Nm_per_s",
+            "zv_freq_Hz",
+            "zv_damping_ratio",
+            "zv_shape_regen",
+            "hydraulic_fill",
+            "hydraulic_fill_drive",
+            "brake_pedal_input",
         ]
     }
 }
@@ -965,8 +1334,12 @@ mod tests {
         assert_eq!(p.n_planets, 3);
         p.set_from_str("initial_speed_kmh", "60").unwrap();
         assert_eq!(p.initial_speed_kmh, 60.0);
-        p.set_from_str("planet_angles_deg", "[0,119.3,240.7]").unwrap();
-        assert_eq!(p.planet_angles_deg.as_deref(), Some(&[0.0, 119.3, 240.7][..]));
+        p.set_from_str("planet_angles_deg", "[0,119.3,240.7]")
+            .unwrap();
+        assert_eq!(
+            p.planet_angles_deg.as_deref(),
+            Some(&[0.0, 119.3, 240.7][..])
+        );
         p.set_from_str("distribution_case", "Hd_BD").unwrap();
         assert_eq!(p.distribution_case, Distribution::HdBd);
         p.set_from_str("shaper", "tsrbm").unwrap();
@@ -987,14 +1360,26 @@ mod tests {
         }
 
         let e = p.set_from_str("n_planets", "9").unwrap_err();
-        assert!(e.to_string().contains("n_planets") && e.to_string().contains("1..8"), "{e}");
+        assert!(
+            e.to_string().contains("n_planets") && e.to_string().contains("1..8"),
+            "{e}"
+        );
         let e = p.set_from_str("n_planets", "0").unwrap_err();
         assert!(e.to_string().contains("n_planets"), "{e}");
-        let e = p.set_from_str("backlash_normal_total_mm", "-0.1").unwrap_err();
+        let e = p
+            .set_from_str("backlash_normal_total_mm", "-0.1")
+            .unwrap_err();
         assert!(e.to_string().contains("backlash_normal_total_mm"), "{e}");
-        let e = p.set_from_str("output_shaft_stiffness_Nm_per_rad", "-5").unwrap_err();
-        assert!(e.to_string().contains("output_shaft_stiffness_Nm_per_rad"), "{e}");
-        let e = p.set_from_str("motor_rotor_inertia_kg_m2", "nan").unwrap_err();
+        let e = p
+            .set_from_str("output_shaft_stiffness_Nm_per_rad", "-5")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("output_shaft_stiffness_Nm_per_rad"),
+            "{e}"
+        );
+        let e = p
+            .set_from_str("motor_rotor_inertia_kg_m2", "nan")
+            .unwrap_err();
         assert!(e.to_string().contains("motor_rotor_inertia_kg_m2"), "{e}");
         let e = p.set_from_str("vehicle_mass_kg", "inf").unwrap_err();
         assert!(e.to_string().contains("vehicle_mass_kg"), "{e}");
@@ -1009,7 +1394,8 @@ mod tests {
     #[test]
     fn overrides_file() {
         let mut p = Params::reference();
-        p.apply_toml_overrides("n_planets = 5\ninitial_speed_kmh = 50\n").unwrap();
+        p.apply_toml_overrides("n_planets = 5\ninitial_speed_kmh = 50\n")
+            .unwrap();
         assert_eq!((p.n_planets, p.initial_speed_kmh), (5, 50.0));
         assert!(p.apply_toml_overrides("bogus_key = 1").is_err());
     }

@@ -5,7 +5,10 @@
 use crate::model::{Internals, Layout, Model, Segment, MAX_PLANETS};
 use crate::params::{ParamError, Params};
 use crate::shaper::{Condition, DiscreteState};
-use crate::solver::{ControllerParams, DenseStep, Dop853, OdeSystem, SolverError, SolverOptions, SolverState, SolverStats};
+use crate::solver::{
+    ControllerParams, DenseStep, Dop853, OdeSystem, SolverError, SolverOptions, SolverState,
+    SolverStats,
+};
 use serde::{Deserialize, Serialize};
 
 /// Integrator settings (spec §1, reference README "Solver").
@@ -303,7 +306,12 @@ impl Simulation {
     /// Advances to `t_end` and calls `sink` with the outputs at every multiple of `dt` in
     /// (t, t_end] (dense output; a sample at a breakpoint is right-continuous). With `dt` =
     /// `None` no samples are produced.
-    pub fn advance_sampled<F: FnMut(&Outputs)>(&mut self, t_end: f64, dt: Option<f64>, mut sink: F) -> Result<(), SimError> {
+    pub fn advance_sampled<F: FnMut(&Outputs)>(
+        &mut self,
+        t_end: f64,
+        dt: Option<f64>,
+        mut sink: F,
+    ) -> Result<(), SimError> {
         self.check_target(t_end)?;
         if let Some(d) = dt {
             if !(d.is_finite() && d > 0.0) {
@@ -320,7 +328,11 @@ impl Simulation {
             // shaper mode changes due at the current point (timed, or conditions already met)
             self.shaper_transitions();
             let brk = self.next_break(self.t, t_end);
-            let shaper_time = self.model.shaper.next_time_switch().filter(|&ts| ts > self.t);
+            let shaper_time = self
+                .model
+                .shaper
+                .next_time_switch()
+                .filter(|&ts| ts > self.t);
             let hard_end = shaper_time.map_or(brk, |ts| ts.min(brk));
             // while the shaper watches conditions of the state: one step per call, so that the
             // step that ends at a condition's root is the last one taken in the old mode
@@ -328,7 +340,11 @@ impl Simulation {
             let mut seg_end = hard_end;
             if nc > 0 {
                 let h = self.solver.next_step();
-                let h = if h > 0.0 { h } else { self.solver.options().max_step };
+                let h = if h > 0.0 {
+                    h
+                } else {
+                    self.solver.options().max_step
+                };
                 if self.t + h < seg_end {
                     seg_end = self.t + h;
                 }
@@ -345,7 +361,11 @@ impl Simulation {
             let mut t = self.t;
             // the first accepted step end at which a condition fires: (t, y, condition index)
             let mut switch: Option<(f64, Vec<f64>, usize)> = None;
-            let base = if self.settings.locate_events { seg.n_events() } else { 0 };
+            let base = if self.settings.locate_events {
+                seg.n_events()
+            } else {
+                0
+            };
             let mut on_step = |dense: &DenseStep| {
                 if switch.is_some() {
                     return;
@@ -354,7 +374,8 @@ impl Simulation {
                     loop {
                         let tk = *k as f64 * d;
                         // samples strictly inside the step, or at its end if that is not a breakpoint end
-                        let inside = tk < dense.t_new() || (tk <= dense.t_new() && dense.t_new() < seg_end);
+                        let inside =
+                            tk < dense.t_new() || (tk <= dense.t_new() && dense.t_new() < seg_end);
                         if !inside || tk > t_end * (1.0 + 1e-15) {
                             break;
                         }
@@ -375,24 +396,35 @@ impl Simulation {
                 }
             };
             let res = if nc > 0 {
-                let w = Watched { seg, conds, nc, base };
-                self.solver.integrate(&w, &mut t, &mut self.y, seg_end, &mut on_step)
+                let w = Watched {
+                    seg,
+                    conds,
+                    nc,
+                    base,
+                };
+                self.solver
+                    .integrate(&w, &mut t, &mut self.y, seg_end, &mut on_step)
             } else {
-                self.solver.integrate(&seg, &mut t, &mut self.y, seg_end, &mut on_step)
+                self.solver
+                    .integrate(&seg, &mut t, &mut self.y, seg_end, &mut on_step)
             };
             if let Some((ts, ys, j)) = switch {
                 // mode change at the located condition: continue from there as at a breakpoint
                 // (the steps taken past it in the old mode are discarded)
                 self.t = ts;
                 self.y.copy_from_slice(&ys);
-                let sig = self.model.shaper_signals(ts, ts + 1e-12 * (1.0 + ts), &self.y);
+                let sig = self
+                    .model
+                    .shaper_signals(ts, ts + 1e-12 * (1.0 + ts), &self.y);
                 self.model.shaper.on_condition(conds[j], ts, &sig);
                 self.solver.reset();
             } else {
                 self.t = t;
                 res?;
                 let at_break = self.t >= hard_end
-                    && (hard_end < t_end || self.breakpoints.contains(&self.t) || shaper_time == Some(self.t));
+                    && (hard_end < t_end
+                        || self.breakpoints.contains(&self.t)
+                        || shaper_time == Some(self.t));
                 if at_break {
                     // input discontinuity: forget step-size history and the FSAL derivative
                     self.solver.reset();
@@ -556,7 +588,9 @@ impl Model {
         let mut sum = 0.0;
         let mut sum2 = 0.0;
         for i in 0..n {
-            let d = self.r_br * it.acc_ring - self.r_bp * it.acc_planet[i] - (self.r_br - self.r_bp) * it.acc_carrier;
+            let d = self.r_br * it.acc_ring
+                - self.r_bp * it.acc_planet[i]
+                - (self.r_br - self.r_bp) * it.acc_carrier;
             sum += d;
             sum2 += d * d;
         }
@@ -564,7 +598,9 @@ impl Model {
         // dT_hyd/dt including the power cap's speed dependence
         let mut dt_hyd = b.dt_hyd;
         let acc_sun = it.acc_sun;
-        if b.motor_limited && self.vehicle.motor_power / w_s.abs().max(1e-9) < self.vehicle.motor_regen_torque {
+        if b.motor_limited
+            && self.vehicle.motor_power / w_s.abs().max(1e-9) < self.vehicle.motor_regen_torque
+        {
             dt_hyd += -self.i_tot * self.vehicle.motor_power * acc_sun / (w_s * w_s);
         }
         let (v, a, jerk, v_hub, t_hs, f_x) = match (self.compliance, l.body) {
@@ -572,8 +608,10 @@ impl Model {
                 let v = r_w * y[ib];
                 let a = r_w * it.acc_body;
                 let (_, dres) = self.vehicle.resistance(v);
-                let dt_hyd_rear = r_w * (b.dz * self.vehicle.mass * self.vehicle.gravity) - r_w * b.df_front;
-                let jerk = r_w * (r_w * c.c_kappa / c.sigma * it.du - (dres * a + dt_hyd_rear)) / c.j_body;
+                let dt_hyd_rear =
+                    r_w * (b.dz * self.vehicle.mass * self.vehicle.gravity) - r_w * b.df_front;
+                let jerk =
+                    r_w * (r_w * c.c_kappa / c.sigma * it.du - (dres * a + dt_hyd_rear)) / c.j_body;
                 let w_hub = w_w + y[nq + l.eh()];
                 (v, a, jerk, r_w * w_hub, it.t_hs, it.f_x)
             }

@@ -120,7 +120,9 @@ impl Vehicle {
         } else {
             0.0
         };
-        let t = self.wheel_radius * (self.mass * self.gravity * self.rolling_coeff + self.cd_area * vk * vk / 21.15) * sgn;
+        let t = self.wheel_radius
+            * (self.mass * self.gravity * self.rolling_coeff + self.cd_area * vk * vk / 21.15)
+            * sgn;
         let dt = self.wheel_radius * self.cd_area * 2.0 * vk.abs() * 3.6 / 21.15;
         (t, dt)
     }
@@ -133,13 +135,20 @@ impl Vehicle {
         if let Some(r) = &self.pedal_input {
             // outside pedal: z = z_f · pedal / pedal_final (pedal_final = 0: z = z_f · pedal)
             let (u, du) = r.at(t);
-            let g = if self.pedal_final > 0.0 { self.z_final / self.pedal_final } else { self.z_final };
+            let g = if self.pedal_final > 0.0 {
+                self.z_final / self.pedal_final
+            } else {
+                self.z_final
+            };
             return (g * u, g * du);
         }
         if t_branch < self.t0 {
             (0.0, 0.0)
         } else if t_branch < self.t0 + self.ramp {
-            (self.z_final * (t - self.t0) / self.ramp, self.z_final / self.ramp)
+            (
+                self.z_final * (t - self.t0) / self.ramp,
+                self.z_final / self.ramp,
+            )
         } else {
             (self.z_final, 0.0)
         }
@@ -241,7 +250,11 @@ mod tests {
 
     #[test]
     fn distributions_scale_the_electric_share() {
-        for (d, s) in [(Distribution::HdBd, 0.2), (Distribution::EqBd, 0.5), (Distribution::EcBd, 1.0)] {
+        for (d, s) in [
+            (Distribution::HdBd, 0.2),
+            (Distribution::EqBd, 0.5),
+            (Distribution::EcBd, 1.0),
+        ] {
             let b = vehicle(d).braking(0.6, 0.6, 932.3);
             assert!((b.electric_wheel - s * b.f_front * 0.289).abs() < 1e-9);
         }

@@ -35,15 +35,24 @@ fn check(profile: &str, shaper: ShaperKind, csv: &str) {
         ("speed_fluct_v_fd_kmh", m.speed_fluct_fd_kmh),
         ("speed_fluct_v_hub_kmh", m.speed_fluct_hub_kmh),
         ("speed_fluct_v_motor_kmh", m.speed_fluct_motor_kmh),
-        ("speed_fluct_v_fd_slipcorr_kmh", m.speed_fluct_fd_slipcorr_kmh),
-        ("speed_fluct_v_hub_slipcorr_kmh", m.speed_fluct_hub_slipcorr_kmh),
+        (
+            "speed_fluct_v_fd_slipcorr_kmh",
+            m.speed_fluct_fd_slipcorr_kmh,
+        ),
+        (
+            "speed_fluct_v_hub_slipcorr_kmh",
+            m.speed_fluct_hub_slipcorr_kmh,
+        ),
         ("E_regen_kJ", m.e_regen_kj),
         ("acc_min", m.acc_min),
     ];
     let mut bad = Vec::new();
     for (k, ours) in pairs {
         let want = r[k].as_f64().unwrap();
-        eprintln!("{profile} {k:<32} ours {ours:>12.6} ref {want:>12.6} rel {:.4}", rel(ours, want));
+        eprintln!(
+            "{profile} {k:<32} ours {ours:>12.6} ref {want:>12.6} rel {:.4}",
+            rel(ours, want)
+        );
         if !(rel(ours, want) <= 0.02) {
             bad.push(format!("{k}: {ours} vs {want}"));
         }
@@ -85,12 +94,20 @@ fn check(profile: &str, shaper: ShaperKind, csv: &str) {
 
 #[test]
 fn compliant_conventional_matches_reference() {
-    check("conventional", ShaperKind::Conventional, "compliant_ecbd_conventional.csv");
+    check(
+        "conventional",
+        ShaperKind::Conventional,
+        "compliant_ecbd_conventional.csv",
+    );
 }
 
 #[test]
 fn compliant_tsrbm_matches_reference() {
-    check("tsrbm_dt090", ShaperKind::Tsrbm, "compliant_ecbd_tsrbm_dt090.csv");
+    check(
+        "tsrbm_dt090",
+        ShaperKind::Tsrbm,
+        "compliant_ecbd_tsrbm_dt090.csv",
+    );
 }
 
 /// §15.5: shuffle 6.975 Hz (ζ 0.266), hub 29.16 Hz (ζ 0.226), ring/carrier 465.9 Hz, planet
@@ -98,12 +115,21 @@ fn compliant_tsrbm_matches_reference() {
 #[test]
 fn compliant_modes_match_reference() {
     let modes = pgep::modes::damped_modes(&Params::compliant()).unwrap();
-    for (f, zeta, mult) in [(6.975, 0.266, 1), (29.16, 0.226, 1), (465.9, 0.041, 1), (10805.0, 0.068, 3)] {
+    for (f, zeta, mult) in [
+        (6.975, 0.266, 1),
+        (29.16, 0.226, 1),
+        (465.9, 0.041, 1),
+        (10805.0, 0.068, 3),
+    ] {
         let m = modes
             .iter()
             .find(|m| rel(m.f_hz, f) < 5e-3)
             .unwrap_or_else(|| panic!("no mode near {f} Hz in {modes:?}"));
-        assert!((m.zeta - zeta).abs() < 0.01, "{f} Hz: zeta {} vs {zeta}", m.zeta);
+        assert!(
+            (m.zeta - zeta).abs() < 0.01,
+            "{f} Hz: zeta {} vs {zeta}",
+            m.zeta
+        );
         assert_eq!(m.multiplicity, mult, "{f} Hz");
     }
 }

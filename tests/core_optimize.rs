@@ -283,9 +283,8 @@ fn guard_rejects_a_late_lash_crossing() {
 /// through the FMU instance in 1e-5 s communication steps.
 ///
 /// Needs the issue-4 shaper rows in `modelDescription/variables.toml` (shaper codes 2–4, the
-/// `rate_limit`, `lash_*`, `zv_*` and `hydraulic_fill*` parameters); ignored until they are added.
+/// `rate_limit`, `lash_*`, `zv_*` and `hydraulic_fill*` parameters).
 #[test]
-#[ignore = "needs the issue-4 shaper rows in modelDescription/variables.toml"]
 fn fmu_reproduces_an_optimised_result_by_name() {
     use pgep::fmi2::vars::{VarType, VARIABLES};
     use pgep::fmi2::{Instance, NoLog, Status, GUID};

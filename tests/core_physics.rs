@@ -24,7 +24,11 @@ fn natural_frequencies_match_reference_n3_n4_n5() {
         assert_eq!(ours.len(), want.len(), "N = {n}: {ours:?}");
         for (o, w) in ours.iter().zip(want) {
             let f = w["f_Hz"].as_f64().unwrap();
-            assert_eq!(o.multiplicity as u64, w["multiplicity"].as_u64().unwrap(), "N = {n}, f = {f}");
+            assert_eq!(
+                o.multiplicity as u64,
+                w["multiplicity"].as_u64().unwrap(),
+                "N = {n}, f = {f}"
+            );
             if f > 1.0 {
                 assert!(rel(o.f_hz, f) < 1e-3, "N = {n}: {} vs {f}", o.f_hz);
             } else {
@@ -36,7 +40,9 @@ fn natural_frequencies_match_reference_n3_n4_n5() {
                 assert!(rel(o.f_hz, modes::planet_mode_closed_form(&m)) < 1e-9);
                 // planet modes: the planet amplitudes sum to zero
                 let s: f64 = (0..n as usize).map(|i| o.shape[3 + i]).sum();
-                let mx = (0..n as usize).map(|i| o.shape[3 + i].abs()).fold(0.0, f64::max);
+                let mx = (0..n as usize)
+                    .map(|i| o.shape[3 + i].abs())
+                    .fold(0.0, f64::max);
                 assert!(s.abs() < 1e-6 * mx);
             }
         }
@@ -56,11 +62,28 @@ fn static_load_matches_reference() {
         let m = Model::new(&p).unwrap();
         let f = 50.0 / (n as f64 * m.r_bs);
         assert!(rel(f, s["F_sun_mesh_per_planet_N"].as_f64().unwrap()) < 1e-6);
-        assert!(rel(1.0 + m.rho, s["shaft_torque_ratio_T_sh_over_T_m"].as_f64().unwrap()) < 1e-12);
+        assert!(
+            rel(
+                1.0 + m.rho,
+                s["shaft_torque_ratio_T_sh_over_T_m"].as_f64().unwrap()
+            ) < 1e-12
+        );
         let phi_r = -m.r_br * n as f64 * f / m.k_b1;
         assert!(rel(phi_r, s["ring_rotation_phi_r_rad"].as_f64().unwrap()) < 1e-4);
-        assert!(rel(f / m.k_sp, s["mesh_deflection_beyond_backlash_sun_m"].as_f64().unwrap()) < 1e-3);
-        assert!(rel(f / m.k_rp, s["mesh_deflection_beyond_backlash_ring_m"].as_f64().unwrap()) < 1e-3);
+        assert!(
+            rel(
+                f / m.k_sp,
+                s["mesh_deflection_beyond_backlash_sun_m"].as_f64().unwrap()
+            ) < 1e-3
+        );
+        assert!(
+            rel(
+                f / m.k_rp,
+                s["mesh_deflection_beyond_backlash_ring_m"]
+                    .as_f64()
+                    .unwrap()
+            ) < 1e-3
+        );
         assert!(rel(m.db_s, s["half_backlash_m"].as_f64().unwrap()) < 1e-6);
     }
 }
@@ -108,7 +131,10 @@ fn energy_is_conserved_through_backlash_impacts() {
         }
         last_contact = contact;
     }
-    assert!(impacts >= 2, "the kicks must open and close the backlash ({impacts} impacts)");
+    assert!(
+        impacts >= 2,
+        "the kicks must open and close the backlash ({impacts} impacts)"
+    );
     assert!(worst <= 1e-6, "energy error {worst:e}");
 }
 
@@ -140,7 +166,12 @@ fn deterministic_exact_stops_and_restore() {
     d.advance_to(0.205).unwrap();
     let (oc, od) = (c.outputs(), d.outputs());
     assert!((oc.v - od.v).abs() < 1e-7 * od.v.abs());
-    assert!((oc.delta_s[0] - od.delta_s[0]).abs() < 1e-3 * d.model().db_s, "{} {}", oc.delta_s[0], od.delta_s[0]);
+    assert!(
+        (oc.delta_s[0] - od.delta_s[0]).abs() < 1e-3 * d.model().db_s,
+        "{} {}",
+        oc.delta_s[0],
+        od.delta_s[0]
+    );
     assert!((oc.t_m - od.t_m).abs() < 1e-9);
 }
 

@@ -47,7 +47,9 @@ fn check_metric(name: &str, ours: f64, reference: f64, tol: f64, failures: &mut 
     let r = rel(ours, reference);
     eprintln!("{name:<24} ours {ours:>14.6}  ref {reference:>14.6}  rel {r:.4}  (tol {tol})");
     if !(r <= tol) {
-        failures.push(format!("{name}: ours {ours} vs reference {reference} (rel {r:.4} > {tol})"));
+        failures.push(format!(
+            "{name}: ours {ours} vs reference {reference} (rel {r:.4} > {tol})"
+        ));
     }
 }
 
@@ -121,7 +123,11 @@ fn band_check(run: &Run, csv: &str, first_impact: f64) {
     for (name, f) in vehicle {
         let bad = band_violations(c.col(name), &decimate(&run.rec, f), 10, 0.10, 0..n);
         if !bad.is_empty() {
-            failures.push(format!("{name}: {} samples outside the band, first at t = {}", bad.len(), t[bad[0]]));
+            failures.push(format!(
+                "{name}: {} samples outside the band, first at t = {}",
+                bad.len(),
+                t[bad[0]]
+            ));
         }
     }
     let gear: [(&str, fn(&Outputs) -> f64); 6] = [
@@ -135,7 +141,11 @@ fn band_check(run: &Run, csv: &str, first_impact: f64) {
     for (name, f) in gear {
         let bad = band_violations(c.col(name), &decimate(&run.rec, f), 10, 0.10, 0..impact);
         if !bad.is_empty() {
-            failures.push(format!("{name}: {} samples outside the band before the first impact, first at t = {}", bad.len(), t[bad[0]]));
+            failures.push(format!(
+                "{name}: {} samples outside the band before the first impact, first at t = {}",
+                bad.len(),
+                t[bad[0]]
+            ));
         }
     }
     // jerk_lp10 (filtered on our fine grid over the whole record, then decimated)
@@ -152,13 +162,21 @@ fn band_check(run: &Run, csv: &str, first_impact: f64) {
 #[test]
 fn conventional_band_checks() {
     let s = &json("metrics.json")["sensitivity"]["conventional"];
-    band_check(conventional(), "paper_ecbd_conventional.csv", s["first_impact_sun_mesh1_s"].as_f64().unwrap());
+    band_check(
+        conventional(),
+        "paper_ecbd_conventional.csv",
+        s["first_impact_sun_mesh1_s"].as_f64().unwrap(),
+    );
 }
 
 #[test]
 fn tsrbm_band_checks() {
     let s = &json("metrics.json")["sensitivity"]["tsrbm_dt090"];
-    band_check(tsrbm(), "paper_ecbd_tsrbm_dt090.csv", s["first_impact_sun_mesh1_s"].as_f64().unwrap());
+    band_check(
+        tsrbm(),
+        "paper_ecbd_tsrbm_dt090.csv",
+        s["first_impact_sun_mesh1_s"].as_f64().unwrap(),
+    );
 }
 
 /// Tightening rtol (and atol) 10x changes no converged metric by more than 0.5 %.
@@ -166,7 +184,10 @@ fn tsrbm_band_checks() {
 fn converged_under_tolerance_refinement() {
     let tight_c = run(ShaperKind::Conventional, 1e-10);
     let mut failures = Vec::new();
-    for ((name, a), (_, b)) in metric_pairs(&conventional().m).into_iter().zip(metric_pairs(&tight_c.m)) {
+    for ((name, a), (_, b)) in metric_pairs(&conventional().m)
+        .into_iter()
+        .zip(metric_pairs(&tight_c.m))
+    {
         check_metric(&format!("conv {name}"), a, b, 0.005, &mut failures);
     }
     let tight_t = run(ShaperKind::Tsrbm, 1e-10);
@@ -191,6 +212,12 @@ fn reference_cubic_coefficients() {
     let want = json("metrics.json")["profiles"]["tsrbm_dt090"]["cubic_coeffs_c1_c2_c3_c4"].clone();
     for i in 0..4 {
         let w = want[i].as_f64().unwrap();
-        assert!((c[i] - w).abs() <= 1e-6 * w.abs().max(1.0), "c{}: {} vs {}", i + 1, c[i], w);
+        assert!(
+            (c[i] - w).abs() <= 1e-6 * w.abs().max(1.0),
+            "c{}: {} vs {}",
+            i + 1,
+            c[i],
+            w
+        );
     }
 }

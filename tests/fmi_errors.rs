@@ -461,7 +461,9 @@ const CASES: &[Case] = &[
         name: "fmi2SetRealInputDerivatives order 2",
         run: |f| {
             let (v, o, x) = ([vr::BRAKE_PEDAL], [2i32], [0.1f64]);
-            unsafe { (api(f).fmi2SetRealInputDerivatives)(f.c, v.as_ptr(), 1, o.as_ptr(), x.as_ptr()) }
+            unsafe {
+                (api(f).fmi2SetRealInputDerivatives)(f.c, v.as_ptr(), 1, o.as_ptr(), x.as_ptr())
+            }
         },
         status: ERROR,
         needle: Some("derivative order 2"),

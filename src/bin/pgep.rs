@@ -17,7 +17,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "pgep", version, about = "Planetary-gear electrical powertrain (PGEP) transient torsional model")]
+#[command(
+    name = "pgep",
+    version,
+    about = "Planetary-gear electrical powertrain (PGEP) transient torsional model"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -67,18 +71,28 @@ struct ParamArgs {
 
 impl ParamArgs {
     fn load(&self) -> Result<Params, String> {
-        let mut p = if self.compliant { Params::compliant() } else { Params::reference() };
+        let mut p = if self.compliant {
+            Params::compliant()
+        } else {
+            Params::reference()
+        };
         if let Some(path) = &self.params {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let text =
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
             // a complete file replaces the set; a partial one overrides keys
             match ParamFile::parse(&text) {
                 Ok(f) => p = f.params,
-                Err(_) => p.apply_toml_overrides(&text).map_err(|e| format!("{}: {e}", path.display()))?,
+                Err(_) => p
+                    .apply_toml_overrides(&text)
+                    .map_err(|e| format!("{}: {e}", path.display()))?,
             }
         }
         for kv in &self.set {
-            let (k, v) = kv.split_once('=').ok_or_else(|| format!("--set {kv}: expected KEY=VALUE"))?;
-            p.set_from_str(k.trim(), v.trim()).map_err(|e| e.to_string())?;
+            let (k, v) = kv
+                .split_once('=')
+                .ok_or_else(|| format!("--set {kv}: expected KEY=VALUE"))?;
+            p.set_from_str(k.trim(), v.trim())
+                .map_err(|e| e.to_string())?;
         }
         Ok(p)
     }
@@ -221,10 +235,13 @@ fn run(cli: Cli) -> Result<(), String> {
             let fine = 1e-5;
             let ratio = (dt_out / fine).round();
             if !(ratio >= 1.0 && (ratio * fine - dt_out).abs() < 1e-12) {
-                return Err(format!("--dt-out {dt_out} must be a positive multiple of 1e-5 s"));
+                return Err(format!(
+                    "--dt-out {dt_out} must be a positive multiple of 1e-5 s"
+                ));
             }
             let start = std::time::Instant::now();
-            let mut sim = Simulation::with_settings(&params, settings).map_err(|e| e.to_string())?;
+            let mut sim =
+                Simulation::with_settings(&params, settings).map_err(|e| e.to_string())?;
             for w in &sim.model().gear.warnings {
                 eprintln!("warning: {w}");
             }
@@ -233,7 +250,8 @@ fn run(cli: Cli) -> Result<(), String> {
             let db = sim.model().db_s;
             let m = metrics::compute(&rec, fine, &params, db);
             if let Some(path) = out {
-                write_csv(&path, &rec, fine, ratio as usize, &params).map_err(|e| format!("{}: {e}", path.display()))?;
+                write_csv(&path, &rec, fine, ratio as usize, &params)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
             }
             let stats = sim.stats();
             println!(
@@ -278,15 +296,28 @@ fn run(cli: Cli) -> Result<(), String> {
             let space = if vars.is_empty() {
                 default_space(params.shaper)
             } else {
-                vars.iter().map(|v| parse_var(v)).collect::<Result<Vec<_>, _>>()?
+                vars.iter()
+                    .map(|v| parse_var(v))
+                    .collect::<Result<Vec<_>, _>>()?
             };
             if space.is_empty() {
-                return Err(format!("shaper {} has no parameters to optimise", params.shaper.name()));
+                return Err(format!(
+                    "shaper {} has no parameters to optimise",
+                    params.shaper.name()
+                ));
             }
             let jobs = jobs.unwrap_or_else(optimize::default_jobs);
             let initial = init
                 .iter()
-                .map(|s| s.split(',').map(|x| x.trim().parse::<f64>().map_err(|e| format!("--init {s}: {e}"))).collect())
+                .map(|s| {
+                    s.split(',')
+                        .map(|x| {
+                            x.trim()
+                                .parse::<f64>()
+                                .map_err(|e| format!("--init {s}: {e}"))
+                        })
+                        .collect()
+                })
                 .collect::<Result<Vec<Vec<f64>>, String>>()?;
             if pareto {
                 let s = Nsga2Settings {
@@ -297,8 +328,10 @@ fn run(cli: Cli) -> Result<(), String> {
                     ..Default::default()
                 };
                 let mut bar = Progress::new(gens + 1, "NSGA-II");
-                let rep = report::pareto_shaper(&params, space, &s, rtol_screen, |g, n| bar.set(g + 1, &format!("{n} evaluations")))
-                    .map_err(|e| e.to_string())?;
+                let rep = report::pareto_shaper(&params, space, &s, rtol_screen, |g, n| {
+                    bar.set(g + 1, &format!("{n} evaluations"))
+                })
+                .map_err(|e| e.to_string())?;
                 bar.finish();
                 let js = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
                 std::fs::write(&out, js).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -316,7 +349,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 )];
                 println!("{}", lines[0]);
                 for f in &rep.front {
-                    let vals: Vec<String> = rep.space.iter().map(|v| format!("{:.6}", f.variables[&v.key])).collect();
+                    let vals: Vec<String> = rep
+                        .space
+                        .iter()
+                        .map(|v| format!("{:.6}", f.variables[&v.key]))
+                        .collect();
                     let l = format!(
                         "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.5}",
                         vals.join(","),
@@ -335,7 +372,8 @@ fn run(cli: Cli) -> Result<(), String> {
                     lines.push(l);
                 }
                 if let Some(path) = front_csv {
-                    std::fs::write(&path, lines.join("\n") + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+                    std::fs::write(&path, lines.join("\n") + "\n")
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
                 }
                 return Ok(());
             }
@@ -355,7 +393,10 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             let mut bar = Progress::new(gens + 1, "GA");
             let rep = report::optimize_shaper(&params, space, &o, |r| {
-                bar.set(r.generation + 1, &format!("best J {:.4} ({} evaluations)", r.best_f, r.evaluations))
+                bar.set(
+                    r.generation + 1,
+                    &format!("best J {:.4} ({} evaluations)", r.best_f, r.evaluations),
+                )
             })
             .map_err(|e| e.to_string())?;
             bar.finish();
@@ -400,7 +441,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 );
             }
             if !rep.keys_not_in_fmu.is_empty() {
-                println!("  note: keys without an FMU variable yet: {}", rep.keys_not_in_fmu.join(", "));
+                println!(
+                    "  note: keys without an FMU variable yet: {}",
+                    rep.keys_not_in_fmu.join(", ")
+                );
             }
             Ok(())
         }
@@ -425,7 +469,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 println!("\ndamped modes (Jacobian eigenvalues at the MD state, mean stiffness):");
                 println!("{:>12}  {:>7}  {:>5}", "f [Hz]", "zeta", "mult");
                 for md in modes::damped_modes(&params).map_err(|e| e.to_string())? {
-                    println!("{:>12.3}  {:>7.4}  {:>5}", md.f_hz, md.zeta, md.multiplicity);
+                    println!(
+                        "{:>12.3}  {:>7.4}  {:>5}",
+                        md.f_hz, md.zeta, md.multiplicity
+                    );
                 }
             }
             Ok(())
@@ -434,8 +481,12 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn parse_var(s: &str) -> Result<Var, String> {
-    let (k, r) = s.split_once('=').ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
-    let (lo, hi) = r.split_once(':').ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
+    let (k, r) = s
+        .split_once('=')
+        .ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
+    let (lo, hi) = r
+        .split_once(':')
+        .ok_or_else(|| format!("--var {s}: expected KEY=LO:HI"))?;
     let lo: f64 = lo.trim().parse().map_err(|e| format!("--var {s}: {e}"))?;
     let hi: f64 = hi.trim().parse().map_err(|e| format!("--var {s}: {e}"))?;
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
@@ -507,13 +558,21 @@ fn print_metrics(m: &metrics::Metrics) {
         ("speed_fluct_hub", m.speed_fluct_hub_kmh, "km/h"),
         ("speed_fluct_fd", m.speed_fluct_fd_kmh, "km/h"),
         ("speed_fluct_motor", m.speed_fluct_motor_kmh, "km/h"),
-        ("speed_fluct_fd_slipcorr", m.speed_fluct_fd_slipcorr_kmh, "km/h"),
+        (
+            "speed_fluct_fd_slipcorr",
+            m.speed_fluct_fd_slipcorr_kmh,
+            "km/h",
+        ),
         ("acc_min", m.acc_min, "m/s2"),
         ("t_Tm_zero", m.t_tm_zero, "s"),
         ("t_lash", m.t_lash, "s"),
         ("t_track", m.t_track, "s"),
         ("E_regen", m.e_regen_kj, "kJ"),
-        ("speed_fluct_hub_slipcorr", m.speed_fluct_hub_slipcorr_kmh, "km/h"),
+        (
+            "speed_fluct_hub_slipcorr",
+            m.speed_fluct_hub_slipcorr_kmh,
+            "km/h",
+        ),
     ];
     for (k, v, u) in rows {
         println!("  {k:<26} {v:>14.6} {u}");
@@ -522,17 +581,35 @@ fn print_metrics(m: &metrics::Metrics) {
 
 /// Writes the reference-format CSV (columns of `shared/reference/README.md`) every `stride`
 /// fine samples; `jerk_lp10`/`jerk_lp2` are filtered on the fine grid, then decimated.
-fn write_csv(path: &PathBuf, rec: &[Outputs], fine: f64, stride: usize, p: &Params) -> std::io::Result<()> {
+fn write_csv(
+    path: &PathBuf,
+    rec: &[Outputs],
+    fine: f64,
+    stride: usize,
+    p: &Params,
+) -> std::io::Result<()> {
     let n = rec[0].n;
     let a: Vec<f64> = rec.iter().map(|o| o.a).collect();
     let lp10 = metrics::lowpass_jerk(&a, fine, p.jerk_lowpass_Hz);
     let lp2 = metrics::lowpass_jerk(&a, fine, 2.0);
     let compliant = p.driveline_compliance;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    let mut head = vec!["time", "v", "a", "jerk", "jerk_lp10", "a_rp", "T_m", "T_hyd", "w_sun", "w_carrier", "w_ring"]
-        .into_iter()
-        .map(String::from)
-        .collect::<Vec<_>>();
+    let mut head = vec![
+        "time",
+        "v",
+        "a",
+        "jerk",
+        "jerk_lp10",
+        "a_rp",
+        "T_m",
+        "T_hyd",
+        "w_sun",
+        "w_carrier",
+        "w_ring",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
     for pre in ["delta_s", "delta_r", "F_s", "F_r"] {
         for i in 1..=n {
             head.push(format!("{pre}{i}"));
@@ -541,14 +618,34 @@ fn write_csv(path: &PathBuf, rec: &[Outputs], fine: f64, stride: usize, p: &Para
     head.push("v_ref".into());
     head.push("a_rp_planet_rms".into());
     if compliant {
-        for c in ["jerk_lp2", "v_fd", "v_hub", "T_hs", "F_x", "a_rp_binrms", "a_rp_planet_binrms"] {
+        for c in [
+            "jerk_lp2",
+            "v_fd",
+            "v_hub",
+            "T_hs",
+            "F_x",
+            "a_rp_binrms",
+            "a_rp_planet_binrms",
+        ] {
             head.push(c.into());
         }
     }
     writeln!(f, "{}", head.join(","))?;
     let half = stride / 2;
     for (i, o) in rec.iter().enumerate().step_by(stride) {
-        let mut row = vec![o.t, o.v, o.a, o.jerk, lp10[i], o.a_rp, o.t_m, o.t_hyd, o.w_sun, o.w_carrier, o.w_ring];
+        let mut row = vec![
+            o.t,
+            o.v,
+            o.a,
+            o.jerk,
+            lp10[i],
+            o.a_rp,
+            o.t_m,
+            o.t_hyd,
+            o.w_sun,
+            o.w_carrier,
+            o.w_ring,
+        ];
         row.extend_from_slice(&o.delta_s[..n]);
         row.extend_from_slice(&o.delta_r[..n]);
         row.extend_from_slice(&o.f_s[..n]);

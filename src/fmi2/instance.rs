@@ -9,7 +9,9 @@
 //! [`Mode::StepFailed`].
 
 use super::state::{self, Snapshot};
-use super::vars::{self, Access, Causality, Conv, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES};
+use super::vars::{
+    self, Access, Causality, Conv, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES,
+};
 use crate::inputs::{Inputs, Ramp};
 use crate::params::{Params, ShaperKind};
 use crate::sim::{Outputs, SimError, Simulation, SolverSettings};
@@ -755,7 +757,10 @@ impl Instance {
             rate: self.input_rates[slot.index()],
         };
         Inputs {
-            brake_pedal: self.params.brake_pedal_input.then(|| ramp(InputSlot::BrakePedal)),
+            brake_pedal: self
+                .params
+                .brake_pedal_input
+                .then(|| ramp(InputSlot::BrakePedal)),
             t_m_cmd: (self.params.shaper == ShaperKind::External).then(|| ramp(InputSlot::TmCmd)),
         }
     }
@@ -765,7 +770,8 @@ impl Instance {
         if let Some(t) = self.sim.as_ref().map(|s| s.time()) {
             let u = self.model_inputs(t);
             if let Some(sim) = self.sim.as_mut() {
-                sim.set_inputs(u).map_err(|e| Fail::error(format!("inputs: {e}")))?;
+                sim.set_inputs(u)
+                    .map_err(|e| Fail::error(format!("inputs: {e}")))?;
             }
             self.outputs = None;
         }
@@ -797,7 +803,12 @@ impl Instance {
 
     /// Body of fmi2SetRealInputDerivatives: first-order derivatives (the input is linear in time
     /// over the next step); order 0 or > 1 and non-inputs are errors.
-    pub fn set_real_input_derivatives_inner(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult {
+    pub fn set_real_input_derivatives_inner(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> FmiResult {
         Self::check_lengths(vrs.len(), values.len())?;
         Self::check_lengths(vrs.len(), orders.len())?;
         let mut rates = self.input_rates;
@@ -824,7 +835,12 @@ impl Instance {
     }
 
     /// fmi2SetRealInputDerivatives.
-    pub fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+    pub fn set_real_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> Status {
         self.run(Func::SetRealInputDerivatives, |s| {
             s.set_real_input_derivatives_inner(vrs, orders, values)
         })
@@ -1100,7 +1116,8 @@ impl Instance {
         }
         let u = self.model_inputs(now);
         let sim = self.ensure_sim()?;
-        sim.set_inputs(u).map_err(|e| Fail::error(format!("inputs: {e}")))?;
+        sim.set_inputs(u)
+            .map_err(|e| Fail::error(format!("inputs: {e}")))?;
         let stats0: Option<SolverStats> = log_solver.then(|| sim.stats());
         let res = sim.advance_to(target);
         let reached = sim.time();

@@ -208,7 +208,11 @@ pub fn decode(b: &[u8], guid: &str) -> Result<Snapshot, String> {
     params
         .validate()
         .map_err(|e| format!("serialized parameters are invalid: {e}"))?;
-    if p.inputs.iter().chain(&p.input_rates).any(|x| !x.is_finite()) {
+    if p.inputs
+        .iter()
+        .chain(&p.input_rates)
+        .any(|x| !x.is_finite())
+    {
         return Err("serialized state has non-finite inputs".into());
     }
     Ok(Snapshot {

@@ -93,19 +93,24 @@ def test_first_sun_mesh_impact_time(run, reference, consts):
     assert imp == pytest.approx(s["first_impact_sun_mesh1_s"], abs=2.01e-4)
 
 
-def test_metrics_match_reference(run, reference):
-    profile, res, ref = run
-    ours = M.compute_metrics(res, reference["windows"])
-    expected = reference["metrics"]["profiles"][profile]["metrics_from_csv"]
+def _assert_metrics(ours, expected, tolerances, label):
+    """Every metric of `tolerances` within its relative tolerance of `expected`."""
     rows, bad = [], []
-    for k, tol in TOL[profile].items():
+    for k, tol in tolerances.items():
         rel = ours[k] / expected[k] - 1
         rows.append(f"{k:22s} ours {ours[k]:12.6g}  reference {expected[k]:12.6g}  "
                     f"{100 * rel:+7.2f} % (tol {100 * tol:.0f} %)")
         if not abs(rel) <= tol:
             bad.append(k)
-    print(f"\n{profile} (1e-4 s outputs vs metrics_from_csv):\n  " + "\n  ".join(rows))
-    assert not bad, f"{profile}: {bad} outside tolerance\n  " + "\n  ".join(rows)
+    print(f"\n{label}:\n  " + "\n  ".join(rows))
+    assert not bad, f"{label}: {bad} outside tolerance\n  " + "\n  ".join(rows)
+
+
+def test_metrics_match_reference(run, reference):
+    profile, res, ref = run
+    ours = M.compute_metrics(res, reference["windows"])
+    expected = reference["metrics"]["profiles"][profile]["metrics_from_csv"]
+    _assert_metrics(ours, expected, TOL[profile], f"{profile} (1e-4 s outputs vs metrics_from_csv)")
 
 
 @pytest.mark.parametrize("profile", list(SCENARIOS))
@@ -114,15 +119,7 @@ def test_fine_grid_metrics_match_reference(sim, reference, profile):
               rtol=RTOL)
     ours = M.compute_metrics(res, reference["windows"])
     expected = reference["metrics"]["profiles"][profile]["metrics_dt1e5"]
-    rows, bad = [], []
-    for k, tol in TOL_FINE[profile].items():
-        rel = ours[k] / expected[k] - 1
-        rows.append(f"{k:22s} ours {ours[k]:12.6g}  reference {expected[k]:12.6g}  "
-                    f"{100 * rel:+7.2f} % (tol {100 * tol:.0f} %)")
-        if not abs(rel) <= tol:
-            bad.append(k)
-    print(f"\n{profile} (1e-5 s outputs vs metrics_dt1e5):\n  " + "\n  ".join(rows))
-    assert not bad, f"{profile}: {bad} outside tolerance\n  " + "\n  ".join(rows)
+    _assert_metrics(ours, expected, TOL_FINE[profile], f"{profile} (1e-5 s outputs vs metrics_dt1e5)")
 
 
 def test_tsrbm_is_continuous_and_conventional_steps(sim):
