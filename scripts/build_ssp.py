@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Packs the SSP 1.0 file of the coupled system: ssp/SystemStructure.ssd + dist/PGEP.fmu as
+"""Packs the SSP 1.0 file of the coupled system: scripts/ssp/SystemStructure.ssd + dist/PGEP.fmu as
 resources/PGEP.fmu -> dist/PGEP_driver.ssp (or the path given as the first argument)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ def build_ssp(out: str | Path = REPO / "dist" / "PGEP_driver.ssp",
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(REPO / "ssp" / "SystemStructure.ssd", "SystemStructure.ssd")
+        z.write(REPO / "scripts" / "ssp" / "SystemStructure.ssd", "SystemStructure.ssd")
         z.write(fmu, "resources/PGEP.fmu")
     return out
 

@@ -16,6 +16,7 @@ with metrics.json -> metrics_dt1e5; with --output-interval 1e-4 the metrics foll
 from __future__ import annotations
 
 import argparse
+import json
 import csv
 import sys
 import time
@@ -30,6 +31,15 @@ from .paths import DIST_FMU, OUT_DIR
 BACKLASH_NOMINAL = 5.682e-5
 BACKLASH_FACTORS = (0.5, 1.0, 1.5, 2.0)
 SHAPERS = {"conventional": {"shaper": 0}, "tsrbm": {"shaper": 1, "tsrbm_dt": 0.09}}
+# the GA optimum of the TS-RBM cubic on this (paper) parameter set, found by
+# `pgep optimize --shaper tsrbm` (spec §8 objective, fixed windows); the FMU takes it by name
+GA_RESULT = Path(__file__).resolve().parent.parent / "results" / "ga_paper_tsrbm.json"
+
+
+def ga_shaper() -> dict | None:
+    if not GA_RESULT.exists():
+        return None
+    return dict(json.loads(GA_RESULT.read_text())["fmu_parameters"])
 
 
 def parse_args(argv):
@@ -89,14 +99,30 @@ def main(argv=None) -> int:
     print(f"\nOurs vs the independent reference implementation (metrics.json -> {ref_key}):\n")
     print(report.format_text(report.REF_HEADER, ref_rows))
 
+    ga = ga_shaper()
+    ga_rows = None
+    if ga is not None:
+        runs["ga"] = _run(fmu, ga, args, args.output_interval, f"GA-optimised cubic ({grid})")
+        mets["ga"] = M.compute_metrics(runs["ga"], windows)
+        ga_rows = report.table_rows(mets["conventional"], mets["ga"])
+        ga_header = [h.replace("TS-RBM ours", "GA cubic ours") for h in report.HEADER]
+        print("\nGA-optimised TS-RBM cubic (scripts/results/ga_paper_tsrbm.json, "
+              f"FMU parameters {ga}) vs Conventional-RBM, through the FMU:\n")
+        print(report.format_text(ga_header, ga_rows))
+
     report.write_csv(out / "comparison.csv", report.HEADER, rows)
     report.write_csv(out / "comparison_vs_reference.csv", report.REF_HEADER, ref_rows)
+    if ga_rows is not None:
+        report.write_csv(out / "comparison_ga.csv", ga_header, ga_rows)
     md = ["# PGEP: Conventional-RBM vs TS-RBM through dist/PGEP.fmu", "",
           f"Standard scenario (Ec-BD, 80 km/h, t0 = 0.2 s, N = 4), fmpy co-simulation, {grid}.", "",
           "## Table 3 layout: ours vs [W21]", "", report.format_markdown(report.HEADER, rows), ""]
     md += [f"* {n}" for n in report.NOTES]
     md += ["", f"## Ours vs the independent reference implementation (`metrics.json` → `{ref_key}`)", "",
            report.format_markdown(report.REF_HEADER, ref_rows), ""]
+    if ga_rows is not None:
+        md += ["## GA-optimised TS-RBM cubic (`scripts/results/ga_paper_tsrbm.json`) vs Conventional-RBM", "",
+               f"FMU parameters: `{ga}`", "", report.format_markdown(ga_header, ga_rows), ""]
     (out / "comparison.md").write_text("\n".join(md) + "\n")
 
     refs = {"conventional": pdata.reference_run("conventional"),

@@ -14,8 +14,9 @@ from scipy.ndimage import maximum_filter1d  # noqa: E402
 from .metrics import jerk_lowpass, sample_interval  # noqa: E402
 
 SCENARIO = "Ec-BD, 80 km/h, MD 50 N·m → RB at t0 = 0.2 s, N = 4"
-COLORS = {"conventional": "tab:red", "tsrbm": "tab:blue"}
-LABELS = {"conventional": "Conventional-RBM (FMU)", "tsrbm": "TS-RBM cubic Δt = 0.09 s (FMU)"}
+COLORS = {"conventional": "tab:red", "tsrbm": "tab:blue", "ga": "tab:green"}
+LABELS = {"conventional": "Conventional-RBM (FMU)", "tsrbm": "TS-RBM cubic Δt = 0.09 s (FMU)",
+          "ga": "GA-optimised TS-RBM cubic (FMU)"}
 REF_STYLE = dict(color="k", lw=0.8, ls="--", alpha=0.7)
 REF_LS = {"conventional": "--", "TS-RBM": ":"}
 

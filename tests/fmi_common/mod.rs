@@ -1,4 +1,4 @@
-//! Test harness shared by tests/fmi_*.rs and benches/fmi_overhead.rs: loads the built cdylib
+//! Test harness shared by tests/fmi_*.rs and tests/bench/fmi_overhead.rs: loads the built cdylib
 //! (libpgep.so) with libloading, resolves every FMI function, and wraps an instance with a
 //! recording logger.
 //!

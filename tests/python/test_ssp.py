@@ -1,4 +1,4 @@
-"""ssp/SystemStructure.ssd packed by scripts/build_ssp.py: an SSP 1.0 file that fmpy.ssp reads
+"""scripts/ssp/SystemStructure.ssd packed by scripts/build_ssp.py: an SSP 1.0 file that fmpy.ssp reads
 (schema-validated) and simulates, the brake pedal coming from the system input."""
 
 from __future__ import annotations
