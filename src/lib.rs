@@ -7,7 +7,7 @@
 //! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
 //! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
 //!
-//! `unsafe` is denied crate-wide and allowed only in the FMI ABI modules
+//! Unsafe code is denied crate-wide and allowed only in the FMI ABI modules
 //! [`fmi2::boundary`] and [`fmi2::exports`]: the physics, solver, shapers and optimiser are
 //! safe Rust by construction.
 #![deny(unsafe_code)]
