@@ -615,26 +615,19 @@ impl Params {
             Ok(toml::Value::Table(t)) => t,
             _ => return Err(ParamError::Toml("cannot serialize parameters".into())),
         };
-        // Integers are accepted where floats are expected.
+        // Integers are accepted where floats are expected (scalars and array elements; an
+        // absent key is an optional float or float array).
+        fn to_float(x: toml::Value) -> toml::Value {
+            match x {
+                toml::Value::Integer(i) => toml::Value::Float(i as f64),
+                o => o,
+            }
+        }
         let value = match (table.get(key), value) {
-            (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
-            (Some(toml::Value::Array(_)), toml::Value::Array(a)) => toml::Value::Array(
-                a.into_iter()
-                    .map(|x| match x {
-                        toml::Value::Integer(i) => toml::Value::Float(i as f64),
-                        o => o,
-                    })
-                    .collect(),
-            ),
-            (None, toml::Value::Array(a)) => toml::Value::Array(
-                a.into_iter()
-                    .map(|x| match x {
-                        toml::Value::Integer(i) => toml::Value::Float(i as f64),
-                        o => o,
-                    })
-                    .collect(),
-            ),
-            (None, toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+            (Some(toml::Value::Float(_)) | None, v @ toml::Value::Integer(_)) => to_float(v),
+            (Some(toml::Value::Array(_)) | None, toml::Value::Array(a)) => {
+                toml::Value::Array(a.into_iter().map(to_float).collect())
+            }
             (_, v) => v,
         };
         table.insert(key.to_string(), value);
