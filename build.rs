@@ -580,9 +580,12 @@ fn check(
                 if v.key.is_some() || v.out.is_some() {
                     fail(format!("{}: an input has no `key` and no `out`", v.name));
                 }
-                if !matches!(v.input.as_deref(), Some("brake_pedal" | "t_m_cmd")) {
+                if !matches!(
+                    v.input.as_deref(),
+                    Some("brake_pedal" | "t_m_cmd" | "v_body")
+                ) {
                     fail(format!(
-                        "{}: an input needs `input` = \"brake_pedal\" or \"t_m_cmd\" (an Inputs field)",
+                        "{}: an input needs `input` = \"brake_pedal\", \"t_m_cmd\" or \"v_body\" (an Inputs field)",
                         v.name
                     ));
                 }
@@ -678,7 +681,7 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
     );
     let _ = writeln!(
         x,
-        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#,
+        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="1" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#,
         esc(&m.modelIdentifier)
     );
     let _ = writeln!(x, "  <UnitDefinitions>");
@@ -1005,6 +1008,7 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
         let access = if v.causality == "input" {
             let slot = match v.input.as_deref() {
                 Some("brake_pedal") => "InputSlot::BrakePedal",
+                Some("v_body") => "InputSlot::VBody",
                 _ => "InputSlot::TmCmd",
             };
             format!("Access::Input {{ slot: {slot} }}")

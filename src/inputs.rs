@@ -1,5 +1,6 @@
-//! Inputs from an outside simulator (issue 6): the driver's brake pedal and an outside
-//! motor-torque command, each first order in time over a communication step.
+//! Inputs from an outside simulator (issue 6): the driver's brake pedal, an outside
+//! motor-torque command and the body speed of an outside vehicle model, each first order in
+//! time over a communication step.
 //!
 //! The FMU holds the latest value u and rate u̇ of every input (fmi2SetReal /
 //! fmi2SetRealInputDerivatives) and hands them to [`crate::sim::Simulation::set_inputs`] at the
@@ -48,4 +49,8 @@ pub struct Inputs {
     /// Outside motor-torque command [N·m] replacing the shaper (`shaper = external`); the
     /// motor's torque and power envelope (and lag) still apply.
     pub t_m_cmd: Option<Ramp>,
+    /// Body speed v [m/s] of an outside vehicle model (`vehicle_coupling`): the model's body
+    /// (§15) or wheel (rigid set) speed follows it, and the model returns the coupling torque.
+    #[serde(default)]
+    pub v_body: Option<Ramp>,
 }

@@ -136,6 +136,14 @@ pub struct Internals {
     pub acc_hub: f64,
     /// Rigid-reference wheel acceleration [rad/s²].
     pub acc_ref: f64,
+    /// Torque the driveline puts on the body through its last compliance [N·m]: r_w F_x (§15)
+    /// or i0 T_sh (rigid set, where wheel and body are one DOF). The coupling output of
+    /// `vehicle_coupling`.
+    pub t_coupling: f64,
+    /// dT_coupling/dt [N·m/s] (analytic).
+    pub dt_coupling: f64,
+    /// Hydraulic torque that acts on the body [N·m]: T_hyd,R (§15) or T_hyd (rigid set).
+    pub t_hyd_body: f64,
 }
 
 /// The model: all derived constants, computed once from [`Params`].
@@ -227,6 +235,11 @@ pub struct Model {
     /// Outside motor-torque command [N·m] replacing the shaper (`shaper = external`), set by
     /// [`crate::sim::Simulation::set_inputs`] (src/inputs.rs).
     pub t_m_input: Option<crate::inputs::Ramp>,
+    /// Wheel-side coupling to an outside vehicle model (`vehicle_coupling`): the body is
+    /// outside and its speed is [`Model::v_body_input`].
+    pub coupling: bool,
+    /// Outside body speed v [m/s] (`vehicle_coupling`); `None` = held at the initial speed.
+    pub v_body_input: Option<crate::inputs::Ramp>,
 }
 
 /// Reciprocals used on the hot path.
@@ -392,6 +405,8 @@ impl Model {
             vehicle,
             shaper: Shaper::Conventional,
             t_m_input: None,
+            coupling: p.vehicle_coupling,
+            v_body_input: None,
             layout,
             compliance,
             j_sun,
@@ -443,6 +458,27 @@ impl Model {
     /// Mesh frequency at the initial speed f_m = z_r (ω_c − ω_r)/2π [Hz] (§9).
     pub fn mesh_frequency(&self) -> f64 {
         self.gear.z_ring * self.omega_wheel0 * self.i0 / (2.0 * PI)
+    }
+
+    /// Inertia of the body that the coupling torque drives [kg·m²]: J_veh = J_v − J_fd − J_h
+    /// (§15.2) or J_v (rigid set, wheel and body one DOF). With `vehicle_coupling` this inertia
+    /// belongs to the outside vehicle model.
+    pub fn j_body(&self) -> f64 {
+        self.compliance.map_or(self.j_vehicle, |c| c.j_body)
+    }
+
+    /// 1/J of the wheel DOF [1/(kg·m²)].
+    pub fn inv_wheel(&self) -> f64 {
+        self.inv.wheel
+    }
+
+    /// Outside body speed and its rate (v [m/s], v̇ [m/s²]) at t with `vehicle_coupling`.
+    #[inline(always)]
+    fn body_input(&self, t: f64) -> (f64, f64) {
+        match &self.v_body_input {
+            Some(r) => r.at(t),
+            None => (self.vehicle.wheel_radius * self.omega_wheel0, 0.0),
+        }
     }
 
     /// Times at which the inputs are not smooth (the integrator stops and restarts there).
@@ -605,9 +641,16 @@ impl Model {
 
         // vehicle side
         let v_wheel = self.vehicle.wheel_radius * w_w;
-        let (omega_body, v_body) = match (self.compliance, l.body) {
-            (Some(_), Some(b)) => (y[b], self.vehicle.wheel_radius * y[b]),
-            _ => (w_w, v_wheel),
+        let r_w = self.vehicle.wheel_radius;
+        // body speed: the body state, the wheel (rigid set), or the outside input (coupling)
+        let (omega_body, v_body, acc_body_in) = if self.coupling {
+            let (v, dv) = self.body_input(t);
+            (v / r_w, v, dv / r_w)
+        } else {
+            match (self.compliance, l.body) {
+                (Some(_), Some(b)) => (y[b], r_w * y[b], 0.0),
+                _ => (w_w, v_wheel, 0.0),
+            }
         };
         let mut braking = self.vehicle.braking(t, t_branch, w_s);
         let (t_cmd, dt_cmd) = self.motor_command(t, t_branch, w_s, &braking);
@@ -636,15 +679,17 @@ impl Model {
                 let w_hub = w_w + de_h;
                 let u = y[ib + 1];
                 let t_hs = -(c.k_hs * e_h + c.c_hs * de_h);
+                // tyre (§15.2): F_x = (C_κ/σ) u
                 let f_x = c.c_kappa / c.sigma * u;
-                let r_w = self.vehicle.wheel_radius;
                 acc_wheel = (self.i0 * t_sh - t_hs) / c.j_fd;
                 let acc_hub = (t_hs - r_w * f_x - braking.t_hyd_front) / c.j_hub;
+                // body (§15.2); with coupling its speed is the input and this is what a body of
+                // inertia J_veh under T_res(v) would do (for the outputs a and jerk)
                 let acc_body = (r_w * f_x - t_res - braking.t_hyd_rear) / c.j_body;
                 let du = r_w * (w_hub - omega_body) - v_body.abs() / c.sigma * u;
                 dy[eh] = de_h;
                 dy[l.rate(eh)] = acc_hub - acc_wheel;
-                dy[ib] = acc_body;
+                dy[ib] = if self.coupling { acc_body_in } else { acc_body };
                 dy[ib + 1] = du;
                 if FULL {
                     out.t_hs = t_hs;
@@ -652,15 +697,33 @@ impl Model {
                     out.du = du;
                     out.acc_body = acc_body;
                     out.acc_hub = acc_hub;
+                    out.t_coupling = r_w * f_x;
+                    out.dt_coupling = r_w * c.c_kappa / c.sigma * du;
+                    out.t_hyd_body = braking.t_hyd_rear;
                 }
-                work_rate = t_m * w_s
-                    - braking.t_hyd_front * w_hub
-                    - (t_res + braking.t_hyd_rear) * omega_body;
+                work_rate = t_m * w_s - braking.t_hyd_front * w_hub;
+                work_rate -= if self.coupling {
+                    // power into the outside body
+                    r_w * f_x * omega_body
+                } else {
+                    (t_res + braking.t_hyd_rear) * omega_body
+                };
             }
             _ => {
                 let t_d = t_res + braking.t_hyd;
-                acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
-                work_rate = t_m * w_s - t_d * w_w;
+                if self.coupling {
+                    // the wheel (with the body) is outside: its motion is the input, and the
+                    // output shaft delivers i0 T_sh to it
+                    acc_wheel = acc_body_in;
+                    work_rate = t_m * w_s - self.i0 * t_sh * w_w;
+                } else {
+                    acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
+                    work_rate = t_m * w_s - t_d * w_w;
+                }
+                if FULL {
+                    out.t_coupling = self.i0 * t_sh;
+                    out.t_hyd_body = braking.t_hyd;
+                }
             }
         }
         if !work_rate.is_finite() {
@@ -704,6 +767,9 @@ impl Model {
         out.t_res = t_res;
         out.t_sh = t_sh;
         out.dt_sh = -self.i0 * (self.k_w * de_w + self.c_w * dy[nq + ew]);
+        if self.compliance.is_none() {
+            out.dt_coupling = self.i0 * out.dt_sh;
+        }
         out.acc_sun = acc_sun;
         out.acc_ring = acc_ring;
         out.acc_carrier = acc_carrier;
@@ -785,7 +851,9 @@ impl Model {
     }
 
     /// Mechanical energy (kinetic + elastic with *mean* mesh stiffness) [J] (§10), rigid
-    /// driveline only; with compliance the half-shaft, hub, body and tyre terms are added.
+    /// driveline only; with compliance the half-shaft, hub, body and tyre terms are added. With
+    /// `vehicle_coupling` the outside body (rigid set: wheel and body) is not counted: the work
+    /// W then includes the power delivered to it.
     pub fn energy(&self, y: &[f64]) -> f64 {
         let l = self.layout;
         let (_, w) = self.absolute(y);
@@ -794,7 +862,10 @@ impl Model {
         for i in 0..l.n {
             e += 0.5 * self.j_planet * w[3 + i] * w[3 + i];
         }
-        e += 0.5 * self.j_wheel * w[3 + l.n] * w[3 + l.n];
+        // with vehicle_coupling the rigid set's wheel (with the body) is outside
+        if self.compliance.is_some() || !self.coupling {
+            e += 0.5 * self.j_wheel * w[3 + l.n] * w[3 + l.n];
+        }
         let phi_r = y[Layout::PR];
         e += 0.5 * self.k_b1 * phi_r * phi_r;
         let tw = self.i0 * y[l.ew()];
@@ -808,9 +879,10 @@ impl Model {
         if let (Some(c), Some(ib)) = (self.compliance, l.body) {
             let e_h = y[l.eh()];
             let w_hub = w[3 + l.n] + y[l.rate(l.eh())];
-            e += 0.5 * c.k_hs * e_h * e_h
-                + 0.5 * c.j_hub * w_hub * w_hub
-                + 0.5 * c.j_body * y[ib] * y[ib];
+            e += 0.5 * c.k_hs * e_h * e_h + 0.5 * c.j_hub * w_hub * w_hub;
+            if !self.coupling {
+                e += 0.5 * c.j_body * y[ib] * y[ib];
+            }
             let u = y[ib + 1];
             e += 0.5 * c.c_kappa / c.sigma * u * u;
         }

@@ -472,6 +472,12 @@ pub struct Params {
     /// ramp: z = braking_severity_final · pedal / pedal_final.
     #[serde(default)]
     pub brake_pedal_input: bool,
+    /// Wheel-side coupling to an outside vehicle model (FMU input `v_body`, src/inputs.rs): the
+    /// body (J_body, resistance, the hydraulic torque on the body) moves outside; the model takes
+    /// the body speed as an input and returns the torque it puts on the body through its last
+    /// compliance (the §15 tyre with `driveline_compliance`, else the output shaft k_w, c_w).
+    #[serde(default)]
+    pub vehicle_coupling: bool,
 }
 
 fn default_shaper() -> ShaperKind {
@@ -1264,6 +1270,7 @@ impl Params {
             "hydraulic_fill",
             "hydraulic_fill_drive",
             "brake_pedal_input",
+            "vehicle_coupling",
         ]
     }
 }

@@ -125,6 +125,15 @@ pub struct Outputs {
     pub f_r: [f64; MAX_PLANETS],
     /// External work W [J].
     pub work: f64,
+    /// Torque the driveline puts on the body through its last compliance [N·m] (r_w F_x with
+    /// §15, i0 T_sh on the rigid set): the coupling output of `vehicle_coupling`.
+    pub t_coupling: f64,
+    /// dT_coupling/dt [N·m/s] (analytic).
+    pub dt_coupling: f64,
+    /// Hydraulic torque on the body [N·m] (T_hyd,R with §15, T_hyd on the rigid set).
+    pub t_hyd_body: f64,
+    /// Inertia of that body, angle-equivalent at the wheel [kg·m²] (`Model::j_body`).
+    pub j_body: f64,
 }
 
 /// Value-based snapshot of a simulation (no pointers): enough to continue bit-identically.
@@ -478,6 +487,34 @@ impl Simulation {
         self.model.outputs_at(self.t, &self.y)
     }
 
+    /// Step of the output-rate difference [s]: far below the shortest mesh period (≈ 85 µs)
+    /// and far above the round-off of the outputs.
+    pub const OUTPUT_RATE_STEP: f64 = 1e-7;
+
+    /// Output samples for the right-sided time derivative of any output at the current point:
+    /// the outputs at t, t + ε and t + 2ε on the tangent y + τ ẏ (ε = [`Self::OUTPUT_RATE_STEP`]);
+    /// ẋ ≈ (−3 x₀ + 4 x₁ − x₂)/(2ε), second order, right-continuous at breakpoints.
+    pub fn output_rate_samples(&self) -> [Outputs; 3] {
+        let m = &self.model;
+        let dim = m.layout.dim;
+        let mut dy = vec![0.0; dim];
+        let mut it = Internals::default();
+        let t = self.t;
+        let t_branch = t + 1e-12 * (1.0 + t.abs());
+        m.eval::<false>(t, t_branch, &self.y, &mut dy, &mut it);
+        let eps = Self::OUTPUT_RATE_STEP;
+        let at = |k: f64| {
+            let y: Vec<f64> = self
+                .y
+                .iter()
+                .zip(&dy)
+                .map(|(y, d)| y + k * eps * d)
+                .collect();
+            m.outputs_at(t + k * eps, &y)
+        };
+        [self.outputs(), at(1.0), at(2.0)]
+    }
+
     /// Runs from the current time to `t_end` sampling every `dt`, including the current
     /// point; returns the samples.
     pub fn run_sampled(&mut self, t_end: f64, dt: f64) -> Result<Vec<Outputs>, SimError> {
@@ -517,6 +554,7 @@ impl Simulation {
         crate::inputs::Inputs {
             brake_pedal: self.model.vehicle.pedal_input,
             t_m_cmd: self.model.t_m_input,
+            v_body: self.model.v_body_input,
         }
     }
 
@@ -526,7 +564,7 @@ impl Simulation {
         let ok = |r: &Option<crate::inputs::Ramp>| {
             r.is_none_or(|r| r.t_ref.is_finite() && r.value.is_finite() && r.rate.is_finite())
         };
-        if !ok(&inputs.brake_pedal) || !ok(&inputs.t_m_cmd) {
+        if !ok(&inputs.brake_pedal) || !ok(&inputs.t_m_cmd) || !ok(&inputs.v_body) {
             return Err(SimError::BadState(format!("non-finite input {inputs:?}")));
         }
         // the same line re-anchored (e.g. at the next communication point) is no change
@@ -537,14 +575,37 @@ impl Simulation {
             _ => false,
         };
         let old = self.inputs();
-        if !same(&inputs.brake_pedal, &old.brake_pedal) || !same(&inputs.t_m_cmd, &old.t_m_cmd) {
+        let body_changed = self.model.coupling && !same(&inputs.v_body, &old.v_body);
+        if !same(&inputs.brake_pedal, &old.brake_pedal)
+            || !same(&inputs.t_m_cmd, &old.t_m_cmd)
+            || body_changed
+        {
             self.solver.reset();
         }
-        {
-            self.model.vehicle.pedal_input = inputs.brake_pedal;
-            self.model.t_m_input = inputs.t_m_cmd;
+        self.model.vehicle.pedal_input = inputs.brake_pedal;
+        self.model.t_m_input = inputs.t_m_cmd;
+        if self.model.coupling {
+            self.model.v_body_input = inputs.v_body;
+            if let (true, Some(r)) = (body_changed, inputs.v_body) {
+                self.impose_body_speed(r.at(t).0);
+            }
         }
         Ok(())
+    }
+
+    /// `vehicle_coupling`: the outside body speed v [m/s] becomes the state's body speed ω_v
+    /// (§15) or wheel speed (rigid set), a jump where the outside speed is not continuous.
+    fn impose_body_speed(&mut self, v: f64) {
+        let m = &self.model;
+        let l = m.layout;
+        let omega = v / m.vehicle.wheel_radius;
+        match l.body {
+            Some(ib) => self.y[ib] = omega,
+            None => {
+                let w_c = self.y[l.rate(Layout::PC)];
+                self.y[l.rate(l.ew())] = omega - w_c / m.i0;
+            }
+        }
     }
 
     /// Restores a snapshot taken from a simulation of the same model.
@@ -565,6 +626,7 @@ impl Simulation {
         self.model.shaper.set_discrete(s.shaper);
         self.model.vehicle.pedal_input = s.inputs.brake_pedal;
         self.model.t_m_input = s.inputs.t_m_cmd;
+        self.model.v_body_input = s.inputs.v_body;
         Ok(())
     }
 }
@@ -616,7 +678,13 @@ impl Model {
                 (v, a, jerk, r_w * w_hub, it.t_hs, it.f_x)
             }
             _ => {
-                let a = r_w * it.acc_wheel;
+                // with vehicle_coupling the wheel follows the input; a is then what a body of
+                // inertia J_v under T_res(v) and T_hyd would do (the rigid set's own formula)
+                let a = if self.coupling {
+                    r_w * (self.i0 * it.t_sh - it.t_res - b.t_hyd) * self.inv_wheel()
+                } else {
+                    r_w * it.acc_wheel
+                };
                 let (_, dres) = self.vehicle.resistance(r_w * w_w);
                 let dt_d = dres * a + dt_hyd;
                 let jerk = r_w * (self.i0 * it.dt_sh - dt_d) / self.j_wheel;
@@ -646,6 +714,10 @@ impl Model {
             f_x,
             n,
             work: y[l.work],
+            t_coupling: it.t_coupling,
+            dt_coupling: it.dt_coupling,
+            t_hyd_body: it.t_hyd_body,
+            j_body: self.j_body(),
             ..Default::default()
         };
         o.delta_s[..n].copy_from_slice(&it.delta_s[..n]);

@@ -469,13 +469,63 @@ const CASES: &[Case] = &[
         needle: Some("derivative order 2"),
     },
     Case {
-        name: "fmi2GetRealOutputDerivatives",
+        name: "fmi2GetRealOutputDerivatives order 2",
         run: |f| {
             init(f);
-            unsafe { (api(f).fmi2GetRealOutputDerivatives)(f.c, null(), 0, null(), null_mut()) }
+            let (v, o, mut x) = ([vr::V], [2i32], [0.0f64]);
+            unsafe {
+                (api(f).fmi2GetRealOutputDerivatives)(
+                    f.c,
+                    v.as_ptr(),
+                    1,
+                    o.as_ptr(),
+                    x.as_mut_ptr(),
+                )
+            }
         },
         status: ERROR,
-        needle: Some("fmi2GetRealOutputDerivatives"),
+        needle: Some(
+            "output v: derivative order 2 is not supported (maxOutputDerivativeOrder = 1)",
+        ),
+    },
+    Case {
+        name: "fmi2GetRealOutputDerivatives of a parameter",
+        run: |f| {
+            init(f);
+            let (v, o, mut x) = ([vr::VEHICLE_MASS], [1i32], [0.0f64]);
+            unsafe {
+                (api(f).fmi2GetRealOutputDerivatives)(
+                    f.c,
+                    v.as_ptr(),
+                    1,
+                    o.as_ptr(),
+                    x.as_mut_ptr(),
+                )
+            }
+        },
+        status: ERROR,
+        needle: Some("vehicle_mass (vr 50) is not an output"),
+    },
+    Case {
+        name: "fmi2GetRealOutputDerivatives null value[]",
+        run: |f| {
+            init(f);
+            let (v, o) = ([vr::V], [1i32]);
+            unsafe {
+                (api(f).fmi2GetRealOutputDerivatives)(f.c, v.as_ptr(), 1, o.as_ptr(), null_mut())
+            }
+        },
+        status: ERROR,
+        needle: Some("value[]"),
+    },
+    Case {
+        name: "v_body out of range",
+        run: |f| {
+            init(f);
+            f.set_real(vr::V_BODY, 150.0)
+        },
+        status: ERROR,
+        needle: Some("input v_body = 150 is out of range: allowed [-100, 100]"),
     },
     Case {
         name: "fmi2CancelStep (no asynchronous step)",

@@ -1,6 +1,7 @@
-//! The FMU's inputs (issue 6): `brake_pedal` (with `use_brake_pedal_input`) and `T_m_cmd`
-//! (with `shaper` = 5 external), first-order input derivatives, range errors that keep the
-//! state, FMU state get/set/serialize of the inputs, and the defaults ignoring the inputs.
+//! The FMU's inputs (issue 6): `brake_pedal` (with `use_brake_pedal_input`), `T_m_cmd`
+//! (with `shaper` = 5 external) and `v_body` (with `vehicle_coupling`), first-order input
+//! derivatives, first-order output derivatives, range errors that keep the state, FMU state
+//! get/set/serialize of the inputs, and the defaults ignoring the inputs.
 
 mod fmi_common;
 use fmi_common::*;
@@ -242,10 +243,121 @@ fn model_structure_lists_the_direct_dependencies() {
         r#"<Unknown index="{}" dependencies="{bp}"/>"#,
         idx("z")
     )));
+    let vb = idx("v_body");
     assert!(xml.contains(&format!(
-        r#"<Unknown index="{}" dependencies=""/>"#,
+        r#"<Unknown index="{}" dependencies="{vb}"/>"#,
         idx("v")
     )));
+    // the tyre force is a state: no direct feedthrough listed beyond v_body's (rigid set)
+    assert!(xml.contains(&format!(
+        r#"<Unknown index="{}" dependencies="{vb}"/>"#,
+        idx("T_wheel_coupling")
+    )));
+    assert!(xml.contains(r#"maxOutputDerivativeOrder="1""#));
     assert!(xml.contains(r#"name="brake_pedal" valueReference="300" description="#));
     assert!(!xml.contains(r#"causality="input" variability="continuous" initial"#));
+}
+
+fn out_der(f: &Fmu, vrs: &[Vr]) -> (c_int, Vec<f64>) {
+    let o = vec![1 as c_int; vrs.len()];
+    let mut x = vec![0.0; vrs.len()];
+    let s = unsafe {
+        (f.fmi.api.fmi2GetRealOutputDerivatives)(
+            f.c,
+            vrs.as_ptr(),
+            vrs.len(),
+            o.as_ptr(),
+            x.as_mut_ptr(),
+        )
+    };
+    (s, x)
+}
+
+#[test]
+fn v_body_sets_the_initial_speed_and_drives_the_body() {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "coupled");
+    assert_eq!(f.set_bool(vr::DRIVELINE_COMPLIANCE, true), OK);
+    assert_eq!(f.set_bool(vr::VEHICLE_COUPLING, true), OK);
+    assert_eq!(f.setup(Some(1.0)), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.set_real(vr::V_BODY, 15.0), OK);
+    assert_eq!(f.exit(), OK, "{:?}", f.errors());
+    // the quasi-static initial state at 15 m/s: body at 15, hub slightly faster (drive slip)
+    let [v, v_hub, j] = f.reals(&[vr::V, vr::V_HUB, vr::J_BODY_COUPLING])[..] else {
+        unreachable!()
+    };
+    assert_eq!(v, 15.0);
+    assert!(v_hub > 15.0 && v_hub < 15.0 * 1.02, "{v_hub}");
+    assert!(
+        (j - (1.04 * 1430.0 * 0.289f64.powi(2) - 0.15 - 2.3)).abs() < 1e-9,
+        "{j}"
+    );
+    // the body then moves only as the input says
+    assert_eq!(f.set_real(vr::V_BODY, 15.0), OK);
+    assert_eq!(set_der(&f, vr::V_BODY, -1.0), OK);
+    assert_eq!(f.step(0.0, 0.01), OK);
+    assert!((f.reals(&[vr::V])[0] - 14.99).abs() < 1e-12);
+    // bad values are refused by name and keep the state
+    let before = f.reals(&OUT);
+    assert_eq!(f.set_real(vr::V_BODY, f64::NAN), ERROR);
+    assert!(f
+        .errors()
+        .iter()
+        .any(|m| m.message.contains("input v_body value = NaN is not finite")));
+    assert_eq!(f.reals(&OUT), before);
+}
+
+#[test]
+fn output_derivatives_are_the_time_derivatives_of_the_outputs() {
+    let fmi = Fmi::load();
+    for compliant in [false, true] {
+        let f = Fmu::new(&fmi, "der");
+        assert_eq!(f.set_bool(vr::DRIVELINE_COMPLIANCE, compliant), OK);
+        f.init(Some(1.0));
+        f.run(0.0, 0.3, 1e-3, &OUT);
+        let t = 0.3;
+        let vrs = [vr::V, vr::T_WHEEL_COUPLING, vr::WORK, vr::V_REF, vr::Z];
+        let (s, d) = out_der(&f, &vrs);
+        assert_eq!(s, OK, "{:?}", f.errors());
+        let [v, a, t_m, w_s, t_hyd] = f.reals(&[vr::V, vr::A, vr::T_M, vr::W_SUN, vr::T_HYD])[..]
+        else {
+            unreachable!()
+        };
+        // dv/dt = a (analytic)
+        assert_eq!(d[0], a);
+        // dz/dt on the pedal ramp = 0.35 / 0.3 (difference of a linear function)
+        assert!((d[4] - 0.35 / 0.3).abs() < 1e-6, "dz/dt {}", d[4]);
+        // dW/dt = external power; on the rigid set T_m ω_s − (T_res + T_hyd) ω_w
+        if !compliant {
+            let t_res = f.reals(&[vr::T_RES])[0];
+            let p = t_m * w_s - (t_res + t_hyd) * v / 0.289;
+            assert!(
+                (d[2] - p).abs() < 1e-5 * p.abs().max(1e3),
+                "dW/dt {} vs {p}",
+                d[2]
+            );
+        }
+        // the analytic dT_wheel/dt against a forward difference of the FMU itself; the tyre
+        // force is smooth (compliant), the shaft torque rings at the mesh frequency (rigid):
+        // compare over 1e-7 s there
+        let h = if compliant { 1e-6 } else { 1e-8 };
+        let st = f.get_state();
+        let t0w = f.reals(&[vr::T_WHEEL_COUPLING])[0];
+        let dref = {
+            let (_, dr) = out_der(&f, &[vr::V_REF]);
+            dr[0]
+        };
+        assert_eq!(f.step(t, h), OK);
+        let t1w = f.reals(&[vr::T_WHEEL_COUPLING])[0];
+        let fd = (t1w - t0w) / h;
+        assert!(
+            (d[1] - fd).abs() < 1e-3 * d[1].abs().max(100.0),
+            "compliant={compliant}: dT_wheel/dt {} vs difference {fd}",
+            d[1]
+        );
+        assert_eq!(dref, d[3]);
+        assert_eq!(f.set_state(st), OK);
+        f.free_state(st);
+    }
 }

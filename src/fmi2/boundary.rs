@@ -429,6 +429,27 @@ pub unsafe fn set_real_input_derivatives(
         })
     }
 }
+/// fmi2GetRealOutputDerivatives.
+///
+/// # Safety
+/// `vr`, `order` and `value` are null or point to `nvr` elements.
+pub unsafe fn get_real_output_derivatives(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *mut f64,
+) -> Status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance(c, Func::GetRealOutputDerivatives, |inst| {
+            let vrs = in_slice(vr, nvr, "vr[]")?;
+            let orders = in_slice(order, nvr, "order[]")?;
+            let vals = out_slice(value, nvr, "value[]")?;
+            inst.get_real_output_derivatives_inner(vrs, orders, vals)
+        })
+    }
+}
 setter!(
     /// fmi2SetInteger.
     set_integer, SetInteger, c_int, set_integer_inner

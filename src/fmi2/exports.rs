@@ -345,19 +345,19 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     unsafe { b::set_real_input_derivatives(c, vr, nvr, order, value) }
 }
 
-/// fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0).
+/// fmi2GetRealOutputDerivatives: first-order output derivatives (maxOutputDerivativeOrder = 1).
 ///
 /// # Safety
 /// FMI 2.0 calling contract.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const c_int,
-    _value: *mut f64,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *mut f64,
 ) -> Status {
-    unsafe { b::unsupported(c, Func::GetRealOutputDerivatives) }
+    unsafe { b::get_real_output_derivatives(c, vr, nvr, order, value) }
 }
 
 /// fmi2DoStep.

@@ -383,7 +383,7 @@ pub struct Instance {
 }
 
 /// Number of FMU inputs.
-pub const N_INPUTS: usize = 2;
+pub const N_INPUTS: usize = 3;
 
 /// Start values of the inputs (from the variable table).
 fn input_starts() -> [f64; N_INPUTS] {
@@ -719,12 +719,23 @@ impl Instance {
         }
     }
 
+    /// With `vehicle_coupling`, before fmi2ExitInitializationMode: the input v_body is the
+    /// initial speed (the quasi-static initial state is built at it).
+    fn initial_speed_from_input(&self) -> bool {
+        self.params.vehicle_coupling
+            && matches!(self.mode, Mode::Instantiated | Mode::InitializationMode)
+    }
+
     fn ensure_sim(&mut self) -> Result<&mut Simulation, Fail> {
         if self.sim.is_none() {
-            let mut sim =
-                Simulation::with_settings(&self.params, self.settings()).map_err(|e| {
-                    Fail::error(format!("cannot build the model from the parameters: {e}"))
-                })?;
+            let mut params = self.params.clone();
+            if params.vehicle_coupling {
+                // the outside body's speed is the initial speed
+                params.initial_speed_kmh = 3.6 * self.inputs[InputSlot::VBody.index()];
+            }
+            let mut sim = Simulation::with_settings(&params, self.settings()).map_err(|e| {
+                Fail::error(format!("cannot build the model from the parameters: {e}"))
+            })?;
             if self.start_time > 0.0 {
                 sim.advance_to(self.start_time).map_err(|e| {
                     Fail::error(format!(
@@ -749,7 +760,8 @@ impl Instance {
     }
 
     /// The inputs in force for the model from time `t` on: each switched on by its parameter
-    /// (`use_brake_pedal_input`, `shaper` = 5 external), linear in time from `t`.
+    /// (`use_brake_pedal_input`, `shaper` = 5 external, `vehicle_coupling`), linear in time
+    /// from `t`.
     fn model_inputs(&self, t: f64) -> Inputs {
         let ramp = |slot: InputSlot| Ramp {
             t_ref: t,
@@ -762,6 +774,7 @@ impl Instance {
                 .brake_pedal_input
                 .then(|| ramp(InputSlot::BrakePedal)),
             t_m_cmd: (self.params.shaper == ShaperKind::External).then(|| ramp(InputSlot::TmCmd)),
+            v_body: self.params.vehicle_coupling.then(|| ramp(InputSlot::VBody)),
         }
     }
 
@@ -905,6 +918,61 @@ impl Instance {
         Ok(Status::Ok)
     }
 
+    /// Body of fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 1): the first time
+    /// derivative of Real outputs at the current communication point, right-sided. Analytic for
+    /// v (= a), a (= jerk) and T_wheel_coupling; for the other outputs a second-order one-sided
+    /// difference along the trajectory's tangent (Simulation::output_rate_samples).
+    pub fn get_real_output_derivatives_inner(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &mut [f64],
+    ) -> FmiResult {
+        Self::check_lengths(vrs.len(), values.len())?;
+        Self::check_lengths(vrs.len(), orders.len())?;
+        let mut targets = Vec::with_capacity(vrs.len());
+        for (&vr, &order) in vrs.iter().zip(orders) {
+            let v = Self::var_of(vr, VarType::Real)?;
+            let Access::Output { get } = v.access else {
+                return Err(Fail::error(format!(
+                    "{} (vr {vr}) is not an output: no output derivative",
+                    v.name
+                )));
+            };
+            if order != 1 {
+                return Err(Fail::error(format!(
+                    "output {}: derivative order {order} is not supported (maxOutputDerivativeOrder = 1)",
+                    v.name
+                )));
+            }
+            targets.push((vr, get));
+        }
+        self.refresh_outputs()?;
+        let (Some(sim), Some(o)) = (self.sim.as_ref(), self.outputs.as_ref()) else {
+            return Err(Fail::fatal("internal: simulation missing"));
+        };
+        let m = sim.model();
+        let mut samples: Option<[Outputs; 3]> = None;
+        let real = |x: Value| if let Value::Real(x) = x { x } else { f64::NAN };
+        for ((vr, get), out) in targets.into_iter().zip(values.iter_mut()) {
+            *out = match vr {
+                vars::vr::V => o.a,
+                vars::vr::A => o.jerk,
+                vars::vr::T_WHEEL_COUPLING => o.dt_coupling,
+                _ => {
+                    let s = samples.get_or_insert_with(|| sim.output_rate_samples());
+                    let x: [f64; 3] = [
+                        real(get(&s[0], m)),
+                        real(get(&s[1], m)),
+                        real(get(&s[2], m)),
+                    ];
+                    (-3.0 * x[0] + 4.0 * x[1] - x[2]) / (2.0 * Simulation::OUTPUT_RATE_STEP)
+                }
+            };
+        }
+        Ok(Status::Ok)
+    }
+
     /// Body of fmi2GetInteger.
     pub fn get_integer_inner(&mut self, vrs: &[u32], values: &mut [i32]) -> FmiResult {
         Self::check_lengths(vrs.len(), values.len())?;
@@ -963,7 +1031,13 @@ impl Instance {
             if self.inputs[i] != x || self.input_rates[i] != 0.0 {
                 self.inputs[i] = x;
                 self.input_rates[i] = 0.0;
-                self.push_inputs()?;
+                if slot == InputSlot::VBody && self.initial_speed_from_input() {
+                    // before the run starts the body speed is the initial speed: rebuild
+                    self.sim = None;
+                    self.outputs = None;
+                } else {
+                    self.push_inputs()?;
+                }
             }
             return Ok(());
         }
@@ -1217,9 +1291,6 @@ impl Instance {
                 "directional derivatives are not provided (providesDirectionalDerivative = false)"
             }
             Func::SetRealInputDerivatives => "internal: fmi2SetRealInputDerivatives is supported",
-            Func::GetRealOutputDerivatives => {
-                "output derivatives are not provided (maxOutputDerivativeOrder = 0)"
-            }
             _ => "not supported",
         };
         Err(Fail::error(why))

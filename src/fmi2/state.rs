@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 /// Magic bytes at the start of a serialized state.
 pub const MAGIC: [u8; 8] = *b"PGEPFMU\x02";
 /// Version of the byte format.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Everything an instance needs to continue exactly where it was: the parameters, the solver
 /// tolerance, the experiment, the FMI mode and time bookkeeping, and the simulation state
@@ -48,9 +48,9 @@ pub struct Snapshot {
     /// Simulation state; None while the simulation is not built yet (parameters pending).
     pub sim: Option<SimState>,
     /// Input values (issue 6), by `InputSlot::index`.
-    pub inputs: [f64; 2],
+    pub inputs: [f64; crate::fmi2::instance::N_INPUTS],
     /// Input rates (fmi2SetRealInputDerivatives) [unit/s].
-    pub input_rates: [f64; 2],
+    pub input_rates: [f64; crate::fmi2::instance::N_INPUTS],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -62,8 +62,8 @@ struct Payload {
     stop_time: Option<f64>,
     last_successful_time: f64,
     sim: Option<SimState>,
-    inputs: [f64; 2],
-    input_rates: [f64; 2],
+    inputs: [f64; crate::fmi2::instance::N_INPUTS],
+    input_rates: [f64; crate::fmi2::instance::N_INPUTS],
 }
 
 const CRC_TABLE: [u32; 256] = {
@@ -250,8 +250,8 @@ mod tests {
             stop_time: Some(1.0),
             last_successful_time: 0.0,
             sim: Some(sim.save_state()),
-            inputs: [0.1, 50.0],
-            input_rates: [0.5, -3.0],
+            inputs: [0.1, 50.0, 21.5],
+            input_rates: [0.5, -3.0, -2.5],
         }
     }
 

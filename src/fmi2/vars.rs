@@ -52,6 +52,8 @@ pub enum InputSlot {
     BrakePedal,
     /// `T_m_cmd` [N·m], used with `shaper` = 5 (external).
     TmCmd,
+    /// `v_body` [m/s], used with `vehicle_coupling`.
+    VBody,
 }
 
 impl InputSlot {
@@ -60,6 +62,7 @@ impl InputSlot {
         match self {
             InputSlot::BrakePedal => 0,
             InputSlot::TmCmd => 1,
+            InputSlot::VBody => 2,
         }
     }
 }
