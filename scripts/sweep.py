@@ -92,9 +92,11 @@ def _fmu_file(fmu) -> str:
     return str(path)
 
 
-def run_case(fmu, case: int, params: dict, stop_time: float, interval: float) -> dict:
+def run_case(fmu, case: int, params: dict, stop_time: float, interval: float,
+             windows: dict | None = None) -> dict:
     """One simulation and its metrics: a flat row (case, parameters, status, error, wall_s,
-    metrics). Never raises: a failure is a row with status "error"."""
+    metrics). ``windows``: metric windows (default the standard scenario's, clipped to
+    ``stop_time``). Never raises: a failure is a row with status "error"."""
     t_start = time.perf_counter()
     row = {"case": case, **params, "status": "ok", "error": ""}
     messages: list[str] = []
@@ -125,7 +127,8 @@ def run_case(fmu, case: int, params: dict, stop_time: float, interval: float) ->
             if messages:
                 raise RuntimeError("; ".join(messages)) from e
             raise
-        windows = {k: (lo, min(hi, stop_time)) for k, (lo, hi) in pmetrics.STANDARD_WINDOWS.items()}
+        windows = {k: (lo, min(hi, stop_time))
+                   for k, (lo, hi) in (windows or pmetrics.STANDARD_WINDOWS).items()}
         m = pmetrics.compute_metrics(res, windows=windows, t0=float(params.get("t0", 0.2)),
                                      backlash=float(params.get("backlash_sun", 5.68208e-5)),
                                      n_planets=n)
@@ -146,24 +149,29 @@ def _bar(total: int, enabled: bool):
 
 def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
               interval: float = 1e-4, serial: bool = False, scheduler: str | None = None,
-              workers: int = 2, progress: bool = True):
+              workers: int = 2, progress: bool = True, windows: dict | None = None,
+              client=None):
     """Runs every case; returns a pandas DataFrame ordered by ``case``.
 
-    ``serial``: in-process loop. Otherwise Dask: ``scheduler`` = an address of a running
-    scheduler, or None for a LocalCluster of ``workers`` single-threaded worker processes."""
+    ``serial``: in-process loop. Otherwise Dask: ``client`` = an open
+    ``dask.distributed.Client`` (kept open, e.g. across an optimiser's generations), else
+    ``scheduler`` = an address of a running scheduler, or None for a LocalCluster of
+    ``workers`` single-threaded worker processes (started and stopped here)."""
     import pandas as pd
 
     rows = []
     if serial:
         with _bar(len(cases), progress) as bar:
             for i, p in enumerate(cases):
-                rows.append(run_case(str(fmu_path), i, p, stop_time, interval))
+                rows.append(run_case(str(fmu_path), i, p, stop_time, interval, windows))
                 bar.update(1)
     else:
         from dask.distributed import Client, LocalCluster, as_completed
 
-        cluster = None
-        if scheduler is None:
+        cluster, own = None, client is None
+        if client is not None:
+            pass
+        elif scheduler is None:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=None)
             client = Client(cluster)
@@ -177,14 +185,16 @@ def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
                 fmu = client.scatter(Path(fmu_path).read_bytes(), broadcast=True)
             else:
                 fmu = str(Path(fmu_path).resolve())
-            futures = [client.submit(run_case, fmu, i, p, stop_time, interval, pure=False)
+            futures = [client.submit(run_case, fmu, i, p, stop_time, interval, windows,
+                                     pure=False)
                        for i, p in enumerate(cases)]
             with _bar(len(cases), progress) as bar:
                 for fut in as_completed(futures):
                     rows.append(fut.result())
                     bar.update(1)
         finally:
-            client.close()
+            if own:
+                client.close()
             if cluster is not None:
                 cluster.close()
     df = pd.DataFrame(rows).sort_values("case", kind="stable").reset_index(drop=True)

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""The optimiser's population on Dask: scipy's differential evolution of the TS-RBM cubic
+(spec §7, §15.7) through dist/PGEP.fmu, each generation evaluated by ``sweep.run_sweep``, the
+same task function as the parameter sweeps, on a LocalCluster or a remote scheduler.
+
+Decision variables (Hermite form, ``tsrbm_form = 1``): Δt ∈ [0.03, 0.20] s, u0, u1 ∈ [0, 3].
+Objective (§8, §15.7): J = 0.35 ĵ_raw/ĵ_ref + 0.65 RMS(a_rp)/RMS_ref on fixed windows, the
+references from the Conventional run; a failed run or a candidate whose lash crossing is not
+reached scores J = 10 (the §15.7 guard). Default set: the compliant driveline (windows
+[0.2, 0.7] s), where shaping matters (§15.8).
+
+    scripts/optimize_dask.py --popsize 4 --maxiter 2 --seed 1         # LocalCluster, 2 workers
+    scripts/optimize_dask.py --serial ...                              # same result, one process
+    scripts/optimize_dask.py --scheduler tcp://host:8786 ...           # a real cluster
+
+The Rust optimisers (``pgep optimize``, GA and NSGA-II) are faster per evaluation and use all
+local cores; this path is for populations spread over machines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import sweep  # noqa: E402
+
+BOUNDS = [(0.03, 0.20), (0.0, 3.0), (0.0, 3.0)]
+PENALTY = 10.0
+
+
+def problem(compliant: bool = True) -> dict:
+    """Fixed parameters, stop time and windows of the optimisation set."""
+    from pgep_demo import metrics as pm
+
+    # output grid 1e-5 s: a_rp RMS needs it (a 1e-4 s grid is nearly synchronous with the
+    # 85 µs mesh period and under-reads the compliant Conventional a_rp RMS by a third)
+    base = {"distribution": 3}
+    if compliant:
+        base["driveline_compliance"] = True
+        return {"base": base, "stop_time": 0.7, "windows": dict(pm.COMPLIANT_WINDOWS),
+                "interval": 1e-5}
+    return {"base": base, "stop_time": 0.5, "windows": dict(pm.STANDARD_WINDOWS),
+            "interval": 1e-5}
+
+
+def candidate(x, prob: dict) -> dict:
+    """FMU parameters of one decision vector (Δt, u0, u1)."""
+    return {**prob["base"], "shaper": 1, "tsrbm_form": 1, "tsrbm_dt": float(x[0]),
+            "tsrbm_u0": float(x[1]), "tsrbm_u1": float(x[2])}
+
+
+def score(row: dict, refs: dict) -> float:
+    """J of one sweep row (§8): the penalty for a failed run or a missing lash crossing."""
+    import math
+
+    jerk, arp = row.get("jerk_peak_raw"), row.get("arp_rms_long")
+    if row.get("status") != "ok" or jerk is None or arp is None \
+            or not (math.isfinite(jerk) and math.isfinite(arp)):
+        return PENALTY
+    return 0.35 * jerk / refs["jerk_peak_raw"] + 0.65 * arp / refs["arp_rms_long"]
+
+
+class Population:
+    """A map-like callable for ``differential_evolution(workers=...)``: evaluates a whole
+    generation with one ``sweep.run_sweep`` call (serial, or on the Dask ``client``)."""
+
+    def __init__(self, fmu, prob: dict, refs: dict, client=None):
+        self.fmu, self.prob, self.refs, self.client = fmu, prob, refs, client
+        self.evaluations = 0
+
+    def __call__(self, func, xs):   # noqa: ARG002 (func is J; evaluated here through the sweep)
+        xs = list(xs)
+        df = sweep.run_sweep([candidate(x, self.prob) for x in xs], self.fmu,
+                             stop_time=self.prob["stop_time"], interval=self.prob["interval"],
+                             serial=self.client is None,
+                             client=self.client, progress=False, windows=self.prob["windows"])
+        self.evaluations += len(xs)
+        return [score(r, self.refs) for r in df.to_dict("records")]
+
+
+def references(fmu, prob: dict) -> dict:
+    """The Conventional run's raw jerk peak and long-window a_rp RMS (the J normalisers)."""
+    row = sweep.run_case(str(fmu), 0, {**prob["base"], "shaper": 0}, prob["stop_time"],
+                         prob["interval"], prob["windows"])
+    if row["status"] != "ok":
+        raise RuntimeError(f"the Conventional reference run failed: {row['error']}")
+    return {"jerk_peak_raw": row["jerk_peak_raw"], "arp_rms_long": row["arp_rms_long"]}
+
+
+def optimize(fmu, popsize: int = 4, maxiter: int = 2, seed: int = 1, compliant: bool = True,
+             serial: bool = False, scheduler: str | None = None, workers: int = 2) -> dict:
+    """Runs the DE; returns x, J, the references, evaluations and wall time."""
+    from scipy.optimize import differential_evolution
+
+    prob = problem(compliant)
+    refs = references(fmu, prob)
+    client = cluster = None
+    t0 = time.perf_counter()
+    try:
+        if not serial:
+            from dask.distributed import Client, LocalCluster
+
+            if scheduler is None:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+                client = Client(cluster)
+            else:
+                client = Client(scheduler)
+        pop = Population(str(Path(fmu).resolve()), prob, refs, client)
+        res = differential_evolution(lambda x: PENALTY, BOUNDS, popsize=popsize, maxiter=maxiter,
+                                     seed=seed, polish=False, updating="deferred", workers=pop,
+                                     tol=0.0)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return {"x": [float(v) for v in res.x], "J": float(res.fun), "refs": refs,
+            "evaluations": pop.evaluations, "wall_s": time.perf_counter() - t0}
+
+
+def main(argv=None) -> int:
+    from pgep_demo.paths import DIST_FMU
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--fmu", default=str(DIST_FMU))
+    ap.add_argument("--popsize", type=int, default=4, help="DE popsize (x 3 members)")
+    ap.add_argument("--maxiter", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rigid", action="store_true", help="the paper set instead of §15")
+    ap.add_argument("--serial", action="store_true")
+    ap.add_argument("--scheduler", default=None)
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args(argv)
+    r = optimize(a.fmu, a.popsize, a.maxiter, a.seed, not a.rigid, a.serial, a.scheduler,
+                 a.workers)
+    dt, u0, u1 = r["x"]
+    print(f"DE optimum: dt = {dt:.4f} s, u0 = {u0:.3f}, u1 = {u1:.3f}, J = {r['J']:.4f} "
+          f"({r['evaluations']} evaluations, {r['wall_s']:.1f} s, "
+          f"{r['evaluations'] / r['wall_s']:.2f} evaluations/s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

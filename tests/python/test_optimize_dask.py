@@ -1,0 +1,48 @@
+"""scripts/optimize_dask.py: the optimiser's population evaluated through sweep.run_sweep
+(the sweeps' task function) on a 2-worker Dask LocalCluster gives exactly the serial
+optimisation, and its optimum's J is the objective of a direct run."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "scripts"))
+
+pytest.importorskip("dask.distributed")
+
+import optimize_dask  # noqa: E402
+import sweep  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_path):
+    kw = dict(popsize=2, maxiter=1, seed=3, compliant=True)
+    return (optimize_dask.optimize(fmu_path, serial=True, **kw),
+            optimize_dask.optimize(fmu_path, serial=False, workers=2, **kw))
+
+
+def test_dask_population_gives_the_serial_optimum(runs):
+    serial, dask = runs
+    print(f"serial {serial}\ndask   {dask}")
+    assert dask["x"] == serial["x"] and dask["J"] == serial["J"]
+    assert serial["evaluations"] == dask["evaluations"] == 2 * 3 * 2
+
+
+def test_optimum_is_a_real_shaper_and_its_j_is_reproduced(runs, fmu_path):
+    serial, _ = runs
+    x, j = serial["x"], serial["J"]
+    for v, (lo, hi) in zip(x, optimize_dask.BOUNDS):
+        assert lo <= v <= hi
+    prob = optimize_dask.problem(True)
+    row = sweep.run_case(str(fmu_path), 0, optimize_dask.candidate(x, prob), prob["stop_time"],
+                         prob["interval"], prob["windows"])
+    assert optimize_dask.score(row, serial["refs"]) == j
+    # the references are the §15.8 Conventional values (55.0 m/s³, 71.5 m/s²)
+    assert abs(serial["refs"]["jerk_peak_raw"] / 55.0 - 1) < 0.01
+    assert abs(serial["refs"]["arp_rms_long"] / 71.5 - 1) < 0.01
+    # shaping helps on the compliant set (§15.8: the reference cubic alone gives J ~ 0.87)
+    assert j < 1.0
