@@ -1400,6 +1400,20 @@ mod tests {
         assert!(p.apply_toml_overrides("bogus_key = 1").is_err());
     }
 
+    /// `keys_static` (needed before a `Params` exists) is a hand-kept list: it must name every
+    /// field of the struct, no more, no less.
+    #[test]
+    fn static_key_list_is_the_struct_field_list() {
+        let mut serialized = Params::keys();
+        serialized.sort();
+        let mut listed: Vec<String> = Params::keys_static()
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        listed.sort();
+        assert_eq!(listed, serialized);
+    }
+
     #[test]
     fn roundtrip_serde() {
         let p = Params::compliant();
