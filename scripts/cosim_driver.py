@@ -94,23 +94,28 @@ def cosimulate(fmu_path, step: float, stop_time: float = 0.6, derivatives: bool 
     return {name: a[:, i] for i, name in enumerate(["time"] + OUTPUTS)}
 
 
-def errors(coupled: dict, ref: dict, window=(0.2, 0.5)) -> dict:
+def errors(coupled: dict, ref: dict, window=(0.2, 0.5), columns=("v", "a")) -> dict:
     """Relative errors of the coupled run against the reference (a finer-step run that has
     every coupled communication point), both sampled at the coupled communication points (so
     the comparison shows the coupling error, not the output sampling): max |dv| / max |v|,
-    max |da| / max |a|, and the 10 Hz low-pass jerk peak in `window`."""
+    max |da| / max |a|, and the 10 Hz low-pass jerk peak in `window` (NaN when the step cannot
+    resolve 10 Hz). ``columns``: the names of v and a in both records."""
     from pgep_demo import metrics as pm
 
     t = coupled["time"]
     idx = np.searchsorted(ref["time"], t - 1e-9)
     if not np.allclose(ref["time"][idx], t, atol=1e-9):
         raise ValueError("the reference grid must contain the coupled communication points")
-    rv, ra = ref["v"][idx], ref["a"][idx]
-    jr = pm.peak_abs(t, pm.jerk_lowpass(t, ra, 10.0), window)
-    jc = pm.peak_abs(t, pm.jerk_lowpass(t, coupled["a"], 10.0), window)
-    return {"v": float(np.max(np.abs(coupled["v"] - rv)) / np.max(np.abs(rv))),
-            "a": float(np.max(np.abs(coupled["a"] - ra)) / np.max(np.abs(ra))),
-            "jerk10": float(abs(jc - jr) / jr)}
+    cv, ca = (coupled[c] for c in columns)
+    rv, ra = (ref[c][idx] for c in columns)
+    e = {"v": float(np.max(np.abs(cv - rv)) / np.max(np.abs(rv))),
+         "a": float(np.max(np.abs(ca - ra)) / np.max(np.abs(ra))),
+         "jerk10": float("nan")}
+    if t[1] - t[0] < 1.0 / (2 * 10.0) and np.sum((t >= window[0]) & (t <= window[1])) > 8:
+        jr = pm.peak_abs(t, pm.jerk_lowpass(t, ra, 10.0), window)
+        jc = pm.peak_abs(t, pm.jerk_lowpass(t, ca, 10.0), window)
+        e["jerk10"] = float(abs(jc - jr) / jr)
+    return e
 
 
 def main(argv=None) -> int:

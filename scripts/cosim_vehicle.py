@@ -48,6 +48,7 @@ if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
 from cosim_driver import Driver  # noqa: E402  (the outside driver: brake-pedal ramp)
+from cosim_driver import errors as driver_errors  # noqa: E402
 from vehicle_body import Body  # noqa: E402  (the outside vehicle body)
 
 OUTPUTS = ["v", "a", "jerk", "T_m", "T_hyd", "T_wheel_coupling", "T_hyd_body", "a_rp", "v_fd"]
@@ -149,25 +150,9 @@ def cosimulate(fmu_path, step: float, stop_time: float = 0.7, compliant: bool = 
 
 
 def errors(coupled: dict, ref: dict, window=(0.2, 0.7)) -> dict:
-    """Relative errors of the outside body's motion against the internal-vehicle run, both
-    sampled at the coupled communication points (``ref`` on a grid that contains them):
-    max |Δv| / max |v|, max |Δa| / max |a|, and the 10 Hz low-pass jerk peak in ``window``."""
-    from pgep_demo import metrics as pm
-
-    t = coupled["time"]
-    idx = np.searchsorted(ref["time"], t - 1e-9)
-    if not np.allclose(ref["time"][idx], t, atol=1e-9):
-        raise ValueError("the reference grid must contain the coupled communication points")
-    rv, ra = ref["v_body"][idx], ref["a_body"][idx]
-    cv, ca = coupled["v_body"], coupled["a_body"]
-    e = {"v": float(np.max(np.abs(cv - rv)) / np.max(np.abs(rv))),
-         "a": float(np.max(np.abs(ca - ra)) / np.max(np.abs(ra))),
-         "jerk10": float("nan")}
-    if t[1] - t[0] < 1.0 / (2 * 10.0) and np.sum((t >= window[0]) & (t <= window[1])) > 8:
-        jr = pm.peak_abs(t, pm.jerk_lowpass(t, ra, 10.0), window)
-        jc = pm.peak_abs(t, pm.jerk_lowpass(t, ca, 10.0), window)
-        e["jerk10"] = float(abs(jc - jr) / jr)
-    return e
+    """Relative errors of the outside body's motion (``v_body``, ``a_body``) against the
+    internal-vehicle run at the coupled communication points: ``cosim_driver.errors``."""
+    return driver_errors(coupled, ref, window, columns=("v_body", "a_body"))
 
 
 STABILITY_STEPS = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.175, 0.35)
