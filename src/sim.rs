@@ -672,8 +672,10 @@ impl Model {
                 let (_, dres) = self.vehicle.resistance(v);
                 let dt_hyd_rear =
                     r_w * (b.dz * self.vehicle.mass * self.vehicle.gravity) - r_w * b.df_front;
-                let jerk =
-                    r_w * (r_w * c.c_kappa / c.sigma * it.du - (dres * a + dt_hyd_rear)) / c.j_body;
+                // dT_res/dt = dres · dv/dt, with the body's actual rate (the input's when coupled)
+                let dv = r_w * dy[ib];
+                let jerk = r_w * (r_w * c.c_kappa / c.sigma * it.du - (dres * dv + dt_hyd_rear))
+                    / c.j_body;
                 let w_hub = w_w + y[nq + l.eh()];
                 (v, a, jerk, r_w * w_hub, it.t_hs, it.f_x)
             }
@@ -686,7 +688,7 @@ impl Model {
                     r_w * it.acc_wheel
                 };
                 let (_, dres) = self.vehicle.resistance(r_w * w_w);
-                let dt_d = dres * a + dt_hyd;
+                let dt_d = dres * r_w * it.acc_wheel + dt_hyd;
                 let jerk = r_w * (self.i0 * it.dt_sh - dt_d) / self.j_wheel;
                 (r_w * w_w, a, jerk, r_w * w_w, 0.0, 0.0)
             }

@@ -298,6 +298,26 @@ fn v_body_sets_the_initial_speed_and_drives_the_body() {
     assert_eq!(set_der(&f, vr::V_BODY, -1.0), OK);
     assert_eq!(f.step(0.0, 0.01), OK);
     assert!((f.reals(&[vr::V])[0] - 14.99).abs() < 1e-12);
+    // output derivatives follow the input's motion: dv/dt = the input rate; d(a)/dt = jerk
+    // (a is the implied body's, jerk its analytic rate along the actual motion)
+    let (s, d) = out_der(&f, &[vr::V, vr::A]);
+    assert_eq!(s, OK);
+    assert!((d[0] + 1.0).abs() < 1e-6, "dv/dt {}", d[0]);
+    let (a0, jerk) = (f.reals(&[vr::A])[0], f.reals(&[vr::JERK])[0]);
+    assert_eq!(d[1], jerk);
+    let st = f.get_state();
+    // inputs (and their rates) refer to the start of each step: the master sends them again
+    assert_eq!(f.set_real(vr::V_BODY, 14.99), OK);
+    assert_eq!(set_der(&f, vr::V_BODY, -1.0), OK);
+    assert_eq!(f.reals(&[vr::A])[0], a0);
+    assert_eq!(f.step(0.01, 1e-6), OK);
+    let fd = (f.reals(&[vr::A])[0] - a0) / 1e-6;
+    assert!(
+        (fd - jerk).abs() < 1e-3 * jerk.abs().max(1.0),
+        "jerk {jerk} vs difference {fd}"
+    );
+    assert_eq!(f.set_state(st), OK);
+    f.free_state(st);
     // bad values are refused by name and keep the state
     let before = f.reals(&OUT);
     assert_eq!(f.set_real(vr::V_BODY, f64::NAN), ERROR);

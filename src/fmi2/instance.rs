@@ -920,8 +920,9 @@ impl Instance {
 
     /// Body of fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 1): the first time
     /// derivative of Real outputs at the current communication point, right-sided. Analytic for
-    /// v (= a), a (= jerk) and T_wheel_coupling; for the other outputs a second-order one-sided
-    /// difference along the trajectory's tangent (Simulation::output_rate_samples).
+    /// v (= a, without vehicle_coupling), a (= jerk) and T_wheel_coupling; for the other outputs
+    /// a second-order one-sided difference along the trajectory's tangent
+    /// (Simulation::output_rate_samples).
     pub fn get_real_output_derivatives_inner(
         &mut self,
         vrs: &[u32],
@@ -952,11 +953,13 @@ impl Instance {
             return Err(Fail::fatal("internal: simulation missing"));
         };
         let m = sim.model();
+        let coupled = m.coupling;
         let mut samples: Option<[Outputs; 3]> = None;
         let real = |x: Value| if let Value::Real(x) = x { x } else { f64::NAN };
         for ((vr, get), out) in targets.into_iter().zip(values.iter_mut()) {
             *out = match vr {
-                vars::vr::V => o.a,
+                // with vehicle_coupling v is the input and a the implied body's: difference v
+                vars::vr::V if !coupled => o.a,
                 vars::vr::A => o.jerk,
                 vars::vr::T_WHEEL_COUPLING => o.dt_coupling,
                 _ => {
