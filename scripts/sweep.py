@@ -148,7 +148,7 @@ def _bar(total: int, enabled: bool):
 
 
 def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
-              interval: float = 1e-4, serial: bool = False, scheduler: str | None = None,
+              interval: float = 1e-5, serial: bool = False, scheduler: str | None = None,
               workers: int = 2, progress: bool = True, windows: dict | None = None,
               client=None):
     """Runs every case; returns a pandas DataFrame ordered by ``case``.
@@ -243,7 +243,10 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", metavar="NAME=VALUE", help="fixed parameter of every case")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     ap.add_argument("--stop-time", type=float, default=0.6, help="stop time [s] (default 0.6)")
-    ap.add_argument("--interval", type=float, default=1e-4, help="output interval [s] (default 1e-4)")
+    ap.add_argument("--interval", type=float, default=1e-5,
+                    help="output interval [s] (default 1e-5, the grid on which the metrics are "
+                         "authoritative; 1e-4 for quick screening: it aliases a_rp RMS by a third "
+                         "and the raw jerk peak by -15 %%)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--serial", action="store_true", help="run in this process, no Dask")
     mode.add_argument("--scheduler", metavar="ADDRESS", help="address of a running Dask scheduler")
