@@ -118,6 +118,19 @@ def errors(coupled: dict, ref: dict, window=(0.2, 0.5), columns=("v", "a")) -> d
     return e
 
 
+def error_table(run, reference: dict, steps, flags=(True, False), errors_fn=None,
+                title: str = "") -> dict:
+    """{(flag, step): errors} of ``run(step, flag)`` (a coupled record) against ``reference``
+    for every flag and step, printed as a table under ``title``. ``errors_fn``: the comparison
+    (default :func:`errors`)."""
+    errors_fn = errors_fn or errors
+    rows = {(f, h): errors_fn(run(h, f), reference) for f in flags for h in steps}
+    print(f"\n{title} (relative errors): flag, step, v, a, jerk10")
+    for (f, h), e in rows.items():
+        print(f"  {str(f):5} {h:7.0e}  {e['v']:.2e}  {e['a']:.2e}  {e['jerk10']:.2e}")
+    return rows
+
+
 def main(argv=None) -> int:
     from pgep_demo.paths import DIST_FMU
 

@@ -66,15 +66,23 @@ def score(row: dict, refs: dict) -> float:
     return 0.35 * jerk / refs["jerk_peak_raw"] + 0.65 * arp / refs["arp_rms_long"]
 
 
+def objective(x, fmu, prob: dict, refs: dict) -> float:
+    """J of one candidate, one run (the serial form of what :class:`Population` maps)."""
+    row = sweep.run_case(str(fmu), 0, candidate(x, prob), prob["stop_time"], prob["interval"],
+                         prob["windows"])
+    return score(row, refs)
+
+
 class Population:
     """A map-like callable for ``differential_evolution(workers=...)``: evaluates a whole
-    generation with one ``sweep.run_sweep`` call (serial, or on the Dask ``client``)."""
+    generation of :func:`objective` with one ``sweep.run_sweep`` call (serial, or on the Dask
+    ``client``): the same run_case and score per candidate, batched as one sweep."""
 
     def __init__(self, fmu, prob: dict, refs: dict, client=None):
         self.fmu, self.prob, self.refs, self.client = fmu, prob, refs, client
         self.evaluations = 0
 
-    def __call__(self, func, xs):   # noqa: ARG002 (func is J; evaluated here through the sweep)
+    def __call__(self, func, xs):   # noqa: ARG002 (func = objective, batched here as a sweep)
         xs = list(xs)
         df = sweep.run_sweep([candidate(x, self.prob) for x in xs], self.fmu,
                              stop_time=self.prob["stop_time"], interval=self.prob["interval"],
@@ -113,9 +121,9 @@ def optimize(fmu, popsize: int = 4, maxiter: int = 2, seed: int = 1, compliant: 
             else:
                 client = Client(scheduler)
         pop = Population(str(Path(fmu).resolve()), prob, refs, client)
-        res = differential_evolution(lambda x: PENALTY, BOUNDS, popsize=popsize, maxiter=maxiter,
-                                     seed=seed, polish=False, updating="deferred", workers=pop,
-                                     tol=0.0)
+        res = differential_evolution(objective, BOUNDS, args=(pop.fmu, prob, refs),
+                                     popsize=popsize, maxiter=maxiter, seed=seed, polish=False,
+                                     updating="deferred", workers=pop, tol=0.0)
     finally:
         if client is not None:
             client.close()

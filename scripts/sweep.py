@@ -169,13 +169,11 @@ def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
         from dask.distributed import Client, LocalCluster, as_completed
 
         cluster, own = None, client is None
-        if client is not None:
-            pass
-        elif scheduler is None:
+        if own and scheduler is None:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=None)
             client = Client(cluster)
-        else:
+        elif own:
             client = Client(scheduler)
         try:
             # the workers import pgep_demo from the scripts dir: ship it with the task when

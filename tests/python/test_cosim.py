@@ -28,15 +28,9 @@ def reference(fmu_path):
 
 @pytest.fixture(scope="module")
 def table(fmu_path, reference):
-    rows = {}
-    for der in (True, False):
-        for h in STEPS:
-            c = cosim_driver.cosimulate(fmu_path, h, 0.6, derivatives=der)
-            rows[(der, h)] = cosim_driver.errors(c, reference)
-    print("\ncoupled vs internal (relative errors): derivatives, step, v, a, jerk10")
-    for (der, h), e in rows.items():
-        print(f"  {str(der):5} {h:7.0e}  {e['v']:.2e}  {e['a']:.2e}  {e['jerk10']:.2e}")
-    return rows
+    return cosim_driver.error_table(
+        lambda h, der: cosim_driver.cosimulate(fmu_path, h, 0.6, derivatives=der), reference,
+        STEPS, title="coupled vs internal, flag = input derivatives")
 
 
 @pytest.mark.parametrize("h", [1e-4, 1e-3])

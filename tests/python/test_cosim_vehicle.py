@@ -20,6 +20,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "scripts"))
 
+import cosim_driver  # noqa: E402
 import cosim_vehicle as cv  # noqa: E402
 
 STEPS = (1e-4, 1e-3, 1e-2)
@@ -32,15 +33,10 @@ def reference(fmu_path):
 
 @pytest.fixture(scope="module")
 def table(fmu_path, reference):
-    rows = {}
-    for der in (True, False):
-        for h in STEPS:
-            c = cv.cosimulate(fmu_path, h, 0.7, compliant=True, output_derivatives=der)
-            rows[(der, h)] = cv.errors(c, reference)
-    print("\ncompliant set, coupled vs internal (relative errors): output derivatives, step, v, a, jerk10")
-    for (der, h), e in rows.items():
-        print(f"  {str(der):5} {h:7.0e}  {e['v']:.2e}  {e['a']:.2e}  {e['jerk10']:.2e}")
-    return rows
+    return cosim_driver.error_table(
+        lambda h, der: cv.cosimulate(fmu_path, h, 0.7, compliant=True, output_derivatives=der),
+        reference, STEPS, errors_fn=cv.errors,
+        title="compliant set, coupled vs internal, flag = output derivatives")
 
 
 @pytest.mark.parametrize("h", [1e-4, 1e-3])
@@ -69,7 +65,7 @@ def test_coupled_run_is_the_internal_physics(fmu_path, reference):
     for name in ("T_wheel_coupling", "T_hyd_body", "v_fd"):
         err = np.max(np.abs(c[name] - reference[name])) / np.max(np.abs(reference[name]))
         assert err < 1e-3, (name, err)
-    # the inside body inertia is the spec's J_veh = J_v - J_fd - J_h
+    # the MD stage drives the body: the tyre pushes it forward at t = 0
     assert c["T_wheel_coupling"][0] > 0
 
 
