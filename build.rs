@@ -955,7 +955,7 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
                 ("Real", "") => format!("Value::Real(p.{key})"),
                 ("Real", "kmh") => format!("Value::Real(p.{key} / 3.6)"),
                 ("Real", "half_backlash") => format!(
-                    "Value::Real(p.{key}.unwrap_or_else(|| crate::gear::GearSet::new(p).{}))",
+                    "Value::Real(p.{key}.unwrap_or_else(|| crate::model::gear::GearSet::new(p).{}))",
                     v.derived.as_deref().unwrap_or("")
                 ),
                 ("Integer", "") => format!("Value::Integer(p.{key} as i32)"),

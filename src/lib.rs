@@ -3,9 +3,11 @@
 //! A safe-Rust library of the corrected PGEP model of `model-spec.md` (seed: Wang et al.,
 //! MSSP 2021) and, in [`fmi2`], an FMI 2.0 Co-Simulation C ABI around it.
 //!
-//! Data flows one way: [`params::Params`] → derived constants ([`gear::GearSet`],
-//! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
-//! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
+//! Data flows one way: [`params::Params`] → derived constants ([`model::gear::GearSet`],
+//! [`shaper::Shaper`], [`model::Model`], all immutable once built) → [`sim::Simulation`]
+//! (state, solver workspace and the runtime state [`model::RunState`]: outside inputs and the
+//! shaper's discrete state) → samples ([`model::Outputs`]) → [`metrics`]. The FMU, the CLI and
+//! the optimiser all use the same [`sim::Simulation`].
 //!
 //! Unsafe code is denied crate-wide and allowed only in the FMI ABI modules
 //! [`fmi2::boundary`] and [`fmi2::exports`]: the physics, solver, shapers and optimiser are
@@ -15,14 +17,11 @@
 
 pub mod compare;
 pub mod fmi2;
-pub mod gear;
 pub mod inputs;
 pub mod metrics;
 pub mod model;
-pub mod modes;
 pub mod optimize;
 pub mod params;
 pub mod shaper;
 pub mod sim;
 pub mod solver;
-pub mod vehicle;

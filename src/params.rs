@@ -3,7 +3,7 @@
 //! [`Params`] holds the *primary* quantities of `pgep-reference.toml` under the TOML's own key
 //! names (units in the names). Its [`Default`] is that file, compiled into the crate, so the FMU
 //! needs no file at run time. Derived quantities (radii, contact ratios, stiffness, harmonics,
-//! damping, inertias) are never stored here: [`crate::gear::GearSet`] and
+//! damping, inertias) are never stored here: [`crate::model::gear::GearSet`] and
 //! [`crate::model::Model`] compute them. The `derived_*` keys of a TOML file are kept aside in
 //! [`ParamFile::derived`] so tests can check the computed values against them.
 

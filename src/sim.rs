@@ -2,7 +2,8 @@
 //! arbitrary times, breakpoints at the input discontinuities, dense sampling on fixed grids
 //! and value-based save/restore. The FMU, the CLI and the optimiser all drive this type.
 
-use crate::model::{Internals, Layout, Model, Segment, MAX_PLANETS};
+pub use crate::model::Outputs;
+use crate::model::{Layout, Model, RunState, Segment};
 use crate::params::{ParamError, Params};
 use crate::shaper::{Condition, DiscreteState};
 use crate::solver::{
@@ -70,72 +71,6 @@ pub enum SimError {
     BadState(String),
 }
 
-/// One output sample (spec §8, §15.4, reference README columns). SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Outputs {
-    /// Time t [s].
-    pub t: f64,
-    /// Vehicle (body) speed v [m/s].
-    pub v: f64,
-    /// Vehicle acceleration a [m/s²].
-    pub a: f64,
-    /// Analytic jerk [m/s³] (§8, §15.4).
-    pub jerk: f64,
-    /// Planet-mean ring–planet LOA acceleration a_rp [m/s²] (§8).
-    pub a_rp: f64,
-    /// Per-planet RMS √(mean_n δ̈_rn²) [m/s²] (§8).
-    pub a_rp_planet_rms: f64,
-    /// Applied motor torque T_m [N·m].
-    pub t_m: f64,
-    /// Regenerative command T_reg [N·m].
-    pub t_reg: f64,
-    /// Total hydraulic torque at the wheels [N·m].
-    pub t_hyd: f64,
-    /// Driving resistance [N·m].
-    pub t_res: f64,
-    /// Output-shaft torque T_sh [N·m].
-    pub t_sh: f64,
-    /// Braking severity z [-].
-    pub z: f64,
-    /// Absolute sun, carrier, ring speeds [rad/s].
-    pub w_sun: f64,
-    /// Carrier speed [rad/s].
-    pub w_carrier: f64,
-    /// Ring speed [rad/s].
-    pub w_ring: f64,
-    /// Rigid-reference speed v_ref [m/s] (§8).
-    pub v_ref: f64,
-    /// Final-drive output speed r_w φ̇_w [m/s] (= v without compliance).
-    pub v_fd: f64,
-    /// Hub speed [m/s] (= v without compliance).
-    pub v_hub: f64,
-    /// Half-shaft torque [N·m] (§15; 0 without compliance).
-    pub t_hs: f64,
-    /// Tyre force F_x [N] (§15; 0 without compliance).
-    pub f_x: f64,
-    /// Number of planets.
-    pub n: usize,
-    /// Sun-mesh deflections δ_sn [m].
-    pub delta_s: [f64; MAX_PLANETS],
-    /// Ring-mesh deflections δ_rn [m].
-    pub delta_r: [f64; MAX_PLANETS],
-    /// Sun-mesh forces [N].
-    pub f_s: [f64; MAX_PLANETS],
-    /// Ring-mesh forces [N].
-    pub f_r: [f64; MAX_PLANETS],
-    /// External work W [J].
-    pub work: f64,
-    /// Torque the driveline puts on the body through its last compliance [N·m] (r_w F_x with
-    /// §15, i0 T_sh on the rigid set): the coupling output of `vehicle_coupling`.
-    pub t_coupling: f64,
-    /// dT_coupling/dt [N·m/s] (analytic).
-    pub dt_coupling: f64,
-    /// Hydraulic torque on the body [N·m] (T_hyd,R with §15, T_hyd on the rigid set).
-    pub t_hyd_body: f64,
-    /// Inertia of that body, angle-equivalent at the wheel [kg·m²] (`Model::j_body`).
-    pub j_body: f64,
-}
-
 /// Value-based snapshot of a simulation (no pointers): enough to continue bit-identically.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimState {
@@ -178,9 +113,12 @@ impl OdeSystem for Watched<'_> {
             self.seg.events(t, y, &mut g[..self.base]);
         }
         let m = self.seg.model;
-        let s = m.shaper_signals(t, self.seg.t_branch, y);
+        let run = self.seg.run;
+        let s = m.shaper_signals(run, t, self.seg.t_branch, y);
         for j in 0..self.nc {
-            g[self.base + j] = m.shaper.condition_value(self.conds[j], &s);
+            g[self.base + j] = m
+                .shaper
+                .condition_value(run.shaper.as_ref(), self.conds[j], &s);
         }
     }
 }
@@ -193,6 +131,8 @@ pub struct Simulation {
     t: f64,
     y: Vec<f64>,
     breakpoints: Vec<f64>,
+    /// Runtime state the model reads: outside inputs, the shaper's discrete state.
+    run: RunState,
 }
 
 impl Simulation {
@@ -209,6 +149,7 @@ impl Simulation {
         solver.set_controller(Self::controller())?;
         let y = model.initial_state();
         let breakpoints = model.breakpoints();
+        let run = RunState::initial(&model);
         Ok(Simulation {
             model,
             solver,
@@ -216,6 +157,7 @@ impl Simulation {
             t: 0.0,
             y,
             breakpoints,
+            run,
         })
     }
 
@@ -340,12 +282,15 @@ impl Simulation {
             let shaper_time = self
                 .model
                 .shaper
-                .next_time_switch()
+                .next_time_switch(self.run.shaper.as_ref())
                 .filter(|&ts| ts > self.t);
             let hard_end = shaper_time.map_or(brk, |ts| ts.min(brk));
             // while the shaper watches conditions of the state: one step per call, so that the
             // step that ends at a condition's root is the last one taken in the old mode
-            let (conds, nc) = self.model.shaper.conditions(self.t, self.model.t0);
+            let (conds, nc) =
+                self.model
+                    .shaper
+                    .conditions(self.run.shaper.as_ref(), self.t, self.model.t0);
             let mut seg_end = hard_end;
             if nc > 0 {
                 let h = self.solver.next_step();
@@ -359,8 +304,10 @@ impl Simulation {
                 }
             }
             let t_branch = 0.5 * (self.t + seg_end);
+            let run = self.run;
             let seg = Segment {
                 model: &self.model,
+                run: &run,
                 t_branch,
                 events: self.settings.locate_events,
             };
@@ -389,14 +336,14 @@ impl Simulation {
                             break;
                         }
                         dense.eval(tk, &mut ybuf[..dim]);
-                        sink(&model.outputs_at(tk, &ybuf[..dim]));
+                        sink(&model.outputs_at(&run, tk, &ybuf[..dim]));
                         *k += 1;
                     }
                 }
                 if nc > 0 {
-                    let sig = model.shaper_signals(dense.t_new(), t_branch, dense.y_new());
+                    let sig = model.shaper_signals(&run, dense.t_new(), t_branch, dense.y_new());
                     for (j, c) in conds.iter().enumerate().take(nc) {
-                        let g = model.shaper.condition_value(*c, &sig);
+                        let g = model.shaper.condition_value(run.shaper.as_ref(), *c, &sig);
                         if g <= 0.0 || dense.event() == Some(base + j) {
                             switch = Some((dense.t_new(), dense.y_new().to_vec(), j));
                             break;
@@ -422,10 +369,12 @@ impl Simulation {
                 // (the steps taken past it in the old mode are discarded)
                 self.t = ts;
                 self.y.copy_from_slice(&ys);
-                let sig = self
-                    .model
-                    .shaper_signals(ts, ts + 1e-12 * (1.0 + ts), &self.y);
-                self.model.shaper.on_condition(conds[j], ts, &sig);
+                let sig =
+                    self.model
+                        .shaper_signals(&self.run, ts, ts + 1e-12 * (1.0 + ts), &self.y);
+                if let Some(st) = self.run.shaper.as_mut() {
+                    self.model.shaper.on_condition(st, conds[j], ts, &sig);
+                }
                 self.solver.reset();
             } else {
                 self.t = t;
@@ -444,7 +393,7 @@ impl Simulation {
             if let (Some(d), Some(k)) = (dt, k_next.as_mut()) {
                 let tk = *k as f64 * d;
                 if (tk - self.t).abs() <= 1e-12 * (1.0 + self.t) {
-                    sink(&self.model.outputs_at(self.t, &self.y));
+                    sink(&self.model.outputs_at(&self.run, self.t, &self.y));
                     *k += 1;
                 }
             }
@@ -459,22 +408,30 @@ impl Simulation {
         let mut changed = false;
         for _ in 0..8 {
             let tb = self.t + 1e-12 * (1.0 + self.t.abs());
-            let sig = self.model.shaper_signals(self.t, tb, &self.y);
-            if let Some(ts) = self.model.shaper.next_time_switch() {
+            let Some(mut st) = self.run.shaper else {
+                break;
+            };
+            let sig = self.model.shaper_signals(&self.run, self.t, tb, &self.y);
+            let sh = &self.model.shaper;
+            let mut fired = false;
+            if let Some(ts) = sh.next_time_switch(Some(&st)) {
                 if ts <= self.t {
-                    self.model.shaper.on_time(self.t, &sig);
-                    changed = true;
-                    continue;
+                    sh.on_time(&mut st, self.t, &sig);
+                    fired = true;
                 }
             }
-            let (c, n) = self.model.shaper.conditions(self.t, self.model.t0);
-            let sh = &self.model.shaper;
-            if let Some(j) = (0..n).find(|&j| sh.condition_value(c[j], &sig) < 0.0) {
-                self.model.shaper.on_condition(c[j], self.t, &sig);
-                changed = true;
-                continue;
+            if !fired {
+                let (c, n) = sh.conditions(Some(&st), self.t, self.model.t0);
+                if let Some(j) = (0..n).find(|&j| sh.condition_value(Some(&st), c[j], &sig) < 0.0) {
+                    sh.on_condition(&mut st, c[j], self.t, &sig);
+                    fired = true;
+                }
             }
-            break;
+            if !fired {
+                break;
+            }
+            self.run.shaper = Some(st);
+            changed = true;
         }
         if changed {
             self.solver.reset();
@@ -484,7 +441,7 @@ impl Simulation {
 
     /// Outputs at the current time (right-continuous at breakpoints).
     pub fn outputs(&self) -> Outputs {
-        self.model.outputs_at(self.t, &self.y)
+        self.model.outputs_at(&self.run, self.t, &self.y)
     }
 
     /// Step of the output-rate difference [s]: far below the shortest mesh period (≈ 85 µs)
@@ -498,10 +455,10 @@ impl Simulation {
         let m = &self.model;
         let dim = m.layout.dim;
         let mut dy = vec![0.0; dim];
-        let mut it = Internals::default();
+        let mut it = Outputs::default();
         let t = self.t;
         let t_branch = t + 1e-12 * (1.0 + t.abs());
-        m.eval::<false>(t, t_branch, &self.y, &mut dy, &mut it);
+        m.eval::<false>(&self.run, t, t_branch, &self.y, &mut dy, &mut it);
         let eps = Self::OUTPUT_RATE_STEP;
         let at = |k: f64| {
             let y: Vec<f64> = self
@@ -510,7 +467,7 @@ impl Simulation {
                 .zip(&dy)
                 .map(|(y, d)| y + k * eps * d)
                 .collect();
-            m.outputs_at(t + k * eps, &y)
+            m.outputs_at(&self.run, t + k * eps, &y)
         };
         [self.outputs(), at(1.0), at(2.0)]
     }
@@ -544,18 +501,19 @@ impl Simulation {
             t: self.t,
             y: self.y.clone(),
             solver: self.solver.save_state(),
-            shaper: self.model.shaper.discrete().copied(),
+            shaper: self.run.shaper,
             inputs: self.inputs(),
         }
     }
 
     /// Outside inputs in force (src/inputs.rs).
     pub fn inputs(&self) -> crate::inputs::Inputs {
-        crate::inputs::Inputs {
-            brake_pedal: self.model.vehicle.pedal_input,
-            t_m_cmd: self.model.t_m_input,
-            v_body: self.model.v_body_input,
-        }
+        self.run.inputs
+    }
+
+    /// The discrete state of a stateful shaper (`None` for the stateless shapers).
+    pub fn shaper_state(&self) -> Option<&crate::shaper::DiscreteState> {
+        self.run.shaper.as_ref()
     }
 
     /// Sets the outside inputs (each `None` = switched off: the internal scenario). A change
@@ -582,10 +540,10 @@ impl Simulation {
         {
             self.solver.reset();
         }
-        self.model.vehicle.pedal_input = inputs.brake_pedal;
-        self.model.t_m_input = inputs.t_m_cmd;
+        self.run.inputs.brake_pedal = inputs.brake_pedal;
+        self.run.inputs.t_m_cmd = inputs.t_m_cmd;
         if self.model.coupling {
-            self.model.v_body_input = inputs.v_body;
+            self.run.inputs.v_body = inputs.v_body;
             if let (true, Some(r)) = (body_changed, inputs.v_body) {
                 self.impose_body_speed(r.at(t).0);
             }
@@ -623,109 +581,14 @@ impl Simulation {
         self.solver.restore_state(&s.solver)?;
         self.t = s.t;
         self.y.copy_from_slice(&s.y);
-        self.model.shaper.set_discrete(s.shaper);
-        self.model.vehicle.pedal_input = s.inputs.brake_pedal;
-        self.model.t_m_input = s.inputs.t_m_cmd;
-        self.model.v_body_input = s.inputs.v_body;
+        // a stateful shaper continues from the saved state (none saved: its initial state); the
+        // stateless ones carry none
+        self.run.shaper = self
+            .model
+            .shaper
+            .initial_state()
+            .map(|init| s.shaper.unwrap_or(init));
+        self.run.inputs = s.inputs;
         Ok(())
-    }
-}
-
-impl Model {
-    /// Outputs at (t, y) with right-continuous inputs.
-    pub fn outputs_at(&self, t: f64, y: &[f64]) -> Outputs {
-        let l = self.layout;
-        let mut dy = [0.0f64; 64];
-        let mut it = Internals::default();
-        // right-continuous branch: a time just after t selects the post-breakpoint formula
-        let t_branch = t + 1e-12 * (1.0 + t.abs());
-        self.eval::<true>(t, t_branch, y, &mut dy[..l.dim], &mut it);
-        let nq = l.nq;
-        let n = l.n;
-        let r_w = self.vehicle.wheel_radius;
-        let w_c = y[nq + Layout::PC];
-        let w_s = y[nq + Layout::ES] + (1.0 + self.rho) * w_c;
-        let w_w = y[nq + l.ew()] + w_c / self.i0;
-        // a_rp (§8): δ̈_rn = r_br φ̈_r − r_bp φ̈_pn − (r_br − r_bp) φ̈_c
-        let mut sum = 0.0;
-        let mut sum2 = 0.0;
-        for i in 0..n {
-            let d = self.r_br * it.acc_ring
-                - self.r_bp * it.acc_planet[i]
-                - (self.r_br - self.r_bp) * it.acc_carrier;
-            sum += d;
-            sum2 += d * d;
-        }
-        let b = &it.braking;
-        // dT_hyd/dt including the power cap's speed dependence
-        let mut dt_hyd = b.dt_hyd;
-        let acc_sun = it.acc_sun;
-        if b.motor_limited
-            && self.vehicle.motor_power / w_s.abs().max(1e-9) < self.vehicle.motor_regen_torque
-        {
-            dt_hyd += -self.i_tot * self.vehicle.motor_power * acc_sun / (w_s * w_s);
-        }
-        let (v, a, jerk, v_hub, t_hs, f_x) = match (self.compliance, l.body) {
-            (Some(c), Some(ib)) => {
-                let v = r_w * y[ib];
-                let a = r_w * it.acc_body;
-                let (_, dres) = self.vehicle.resistance(v);
-                let dt_hyd_rear =
-                    r_w * (b.dz * self.vehicle.mass * self.vehicle.gravity) - r_w * b.df_front;
-                // dT_res/dt = dres · dv/dt, with the body's actual rate (the input's when coupled)
-                let dv = r_w * dy[ib];
-                let jerk = r_w * (r_w * c.c_kappa / c.sigma * it.du - (dres * dv + dt_hyd_rear))
-                    / c.j_body;
-                let w_hub = w_w + y[nq + l.eh()];
-                (v, a, jerk, r_w * w_hub, it.t_hs, it.f_x)
-            }
-            _ => {
-                // with vehicle_coupling the wheel follows the input; a is then what a body of
-                // inertia J_v under T_res(v) and T_hyd would do (the rigid set's own formula)
-                let a = if self.coupling {
-                    r_w * (self.i0 * it.t_sh - it.t_res - b.t_hyd) * self.inv_wheel()
-                } else {
-                    r_w * it.acc_wheel
-                };
-                let (_, dres) = self.vehicle.resistance(r_w * w_w);
-                let dt_d = dres * r_w * it.acc_wheel + dt_hyd;
-                let jerk = r_w * (self.i0 * it.dt_sh - dt_d) / self.j_wheel;
-                (r_w * w_w, a, jerk, r_w * w_w, 0.0, 0.0)
-            }
-        };
-        let mut o = Outputs {
-            t,
-            v,
-            a,
-            jerk,
-            a_rp: sum / n as f64,
-            a_rp_planet_rms: (sum2 / n as f64).sqrt(),
-            t_m: it.t_m,
-            t_reg: b.t_reg,
-            t_hyd: b.t_hyd,
-            t_res: it.t_res,
-            t_sh: it.t_sh,
-            z: b.z,
-            w_sun: w_s,
-            w_carrier: w_c,
-            w_ring: y[nq + Layout::PR],
-            v_ref: r_w * y[l.w_ref],
-            v_fd: r_w * w_w,
-            v_hub,
-            t_hs,
-            f_x,
-            n,
-            work: y[l.work],
-            t_coupling: it.t_coupling,
-            dt_coupling: it.dt_coupling,
-            t_hyd_body: it.t_hyd_body,
-            j_body: self.j_body(),
-            ..Default::default()
-        };
-        o.delta_s[..n].copy_from_slice(&it.delta_s[..n]);
-        o.delta_r[..n].copy_from_slice(&it.delta_r[..n]);
-        o.f_s[..n].copy_from_slice(&it.f_s[..n]);
-        o.f_r[..n].copy_from_slice(&it.f_r[..n]);
-        o
     }
 }

@@ -114,7 +114,7 @@ fn compliant_tsrbm_matches_reference() {
 /// modes 10805 Hz ×3 (reference `compliant_modes.json`), within 0.5 % / 0.01 in ζ.
 #[test]
 fn compliant_modes_match_reference() {
-    let modes = pgep::modes::damped_modes(&Params::compliant()).unwrap();
+    let modes = pgep::model::modes::damped_modes(&Params::compliant()).unwrap();
     for (f, zeta, mult) in [
         (6.975, 0.266, 1),
         (29.16, 0.226, 1),

@@ -5,8 +5,8 @@
 mod core_support;
 
 use core_support::{json, rel};
+use pgep::model::modes;
 use pgep::model::{Layout, Model};
-use pgep::modes;
 use pgep::params::{Params, StiffnessModel};
 use pgep::sim::{Simulation, SolverSettings};
 

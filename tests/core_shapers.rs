@@ -4,7 +4,7 @@
 //! communication step; a candidate continued from an MD snapshot is bit-identical; the ZV ramp
 //! uses the modal analysis and ends on T_reg; the hydraulic fill makes up the regenerative demand.
 
-use pgep::model::Model;
+use pgep::model::{Model, RunState};
 use pgep::params::{LashDetection, Params, ShaperKind};
 use pgep::shaper::{InputShaped, Mode, Shaper};
 use pgep::sim::{Outputs, Simulation, SolverSettings};
@@ -156,7 +156,7 @@ fn two_stage_holds_until_the_crossing() {
                 }
             }
             // the final mode is reached and tracks T_reg
-            let d = sim.model().shaper.discrete().copied().unwrap();
+            let d = *sim.shaper_state().unwrap();
             assert_eq!(d.mode, Mode::Tracking, "{set} {det:?}");
             let last = rec.last().unwrap();
             assert!((last.t_m - last.t_reg).abs() < 1e-9);
@@ -242,8 +242,8 @@ fn input_shaped_ramp_uses_the_modal_analysis() {
     let t0 = p.transition_time_s;
     let omega = m.omega_wheel0 * m.i_tot;
     let cmd = |t: f64| {
-        let b = m.vehicle.braking(t, t, omega);
-        m.shaper_torque(t, t, omega, &b)
+        let b = m.vehicle.braking(t, t, omega, None);
+        m.shaper_torque(&RunState::initial(&m), t, t, omega, &b)
     };
     assert_eq!(cmd(t0 - 1e-6).0, 50.0);
     assert!(
@@ -252,13 +252,13 @@ fn input_shaped_ramp_uses_the_modal_analysis() {
         cmd(t0).0
     );
     let t_end = t0 + p.pedal_ramp_s + z.times[1] + 1e-3;
-    let b = m.vehicle.braking(t_end, t_end, omega);
+    let b = m.vehicle.braking(t_end, t_end, omega, None);
     assert!((cmd(t_end).0 - b.t_reg).abs() < 1e-9);
     // with a base ramp the shaped command is continuous at t0
     p.zv_base_rate_Nm_per_s = 1000.0;
     let m = Model::new(&p).unwrap();
-    let b = m.vehicle.braking(t0, t0, omega);
-    assert!((m.shaper_torque(t0, t0, omega, &b).0 - 50.0).abs() < 1e-9);
+    let b = m.vehicle.braking(t0, t0, omega, None);
+    assert!((m.shaper_torque(&RunState::initial(&m), t0, t0, omega, &b).0 - 50.0).abs() < 1e-9);
     // the paper set's first mode is the 174 Hz driveline mode of §10 (damped: |λ|/2π with the
     // output-shaft damping c_w, 1.6 % above the undamped 174.1 Hz)
     let mut q = Params::reference();
@@ -298,7 +298,7 @@ fn hydraulic_fill_makes_up_the_demand() {
         let m = sim.model();
         let t0 = q.transition_time_s;
         for o in rf.iter().filter(|o| o.t >= t0).step_by(97) {
-            let planned = m.vehicle.braking(o.t, o.t + 1e-12, o.w_sun).t_hyd;
+            let planned = m.vehicle.braking(o.t, o.t + 1e-12, o.w_sun, None).t_hyd;
             let tm = if drive { o.t_m } else { o.t_m.min(0.0) };
             let fill = m.i_tot * (tm - o.t_reg).max(0.0);
             assert!(

@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use pgep::metrics;
-use pgep::modes;
+use pgep::model::modes;
 use pgep::optimize::{
     self,
     ga::GaSettings,

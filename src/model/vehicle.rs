@@ -1,6 +1,7 @@
 //! Longitudinal vehicle: driving resistance, braking demand, ideal front/rear split and the
 //! hydraulic/electric distributions Hd-BD, Eq-BD, Ec-BD (spec §6–§7).
 
+use crate::inputs::Ramp;
 use crate::params::Params;
 
 /// Constants of the vehicle and braking model (spec §6–§7), SI.
@@ -42,8 +43,6 @@ pub struct Vehicle {
     pub motor_regen_torque: f64,
     /// Final pedal position of the internal ramp [-] (maps an outside pedal onto z).
     pub pedal_final: f64,
-    /// Outside brake pedal (0..1) replacing the internal ramp, if switched on (src/inputs.rs).
-    pub pedal_input: Option<crate::inputs::Ramp>,
 }
 
 /// Braking quantities at one instant (spec §7), wheel-side torques in N·m.
@@ -99,7 +98,6 @@ impl Vehicle {
             motor_peak_torque: p.motor_peak_torque_Nm,
             motor_regen_torque: -p.motor_peak_regen_torque_Nm,
             pedal_final: p.pedal_final,
-            pedal_input: None,
         }
     }
 
@@ -129,10 +127,11 @@ impl Vehicle {
 
     /// Braking severity z(t) = z_f clip((t − t0)/T_p, 0, 1) and dz/dt; the branch (before,
     /// during, after the ramp) is taken from `t_branch` so that an integration segment
-    /// between breakpoints sees one smooth formula (spec §7).
+    /// between breakpoints sees one smooth formula (spec §7). An outside brake pedal `pedal`
+    /// (0..1, src/inputs.rs), if given, replaces the internal ramp.
     #[inline]
-    pub fn severity(&self, t: f64, t_branch: f64) -> (f64, f64) {
-        if let Some(r) = &self.pedal_input {
+    pub fn severity(&self, t: f64, t_branch: f64, pedal: Option<&Ramp>) -> (f64, f64) {
+        if let Some(r) = pedal {
             // outside pedal: z = z_f · pedal / pedal_final (pedal_final = 0: z = z_f · pedal)
             let (u, du) = r.at(t);
             let g = if self.pedal_final > 0.0 {
@@ -170,9 +169,10 @@ impl Vehicle {
 
     /// Braking demand, ideal front/rear split and electric/hydraulic split at time t and motor
     /// speed ω_s (spec §7, [W21] Eqs. 14–17 corrected: axle totals, F_xF = F_b (L_R + z h_g)/L).
+    /// `pedal`: the outside brake pedal, if switched on ([`Vehicle::severity`]).
     #[inline]
-    pub fn braking(&self, t: f64, t_branch: f64, omega_sun: f64) -> Braking {
-        let (z, dz) = self.severity(t, t_branch);
+    pub fn braking(&self, t: f64, t_branch: f64, omega_sun: f64, pedal: Option<&Ramp>) -> Braking {
+        let (z, dz) = self.severity(t, t_branch, pedal);
         let l = self.wheelbase();
         let mg = self.mass * self.gravity;
         let f_b = z * mg;
@@ -230,7 +230,7 @@ mod tests {
     #[test]
     fn ideal_split_satisfies_eq16_and_spec_numbers() {
         let v = vehicle(Distribution::EcBd);
-        let b = v.braking(0.6, 0.6, 932.3);
+        let b = v.braking(0.6, 0.6, 932.3, None);
         // F_xF at z = 0.35: 3229 N (spec §7)
         assert!((b.f_front - 3229.0).abs() < 1.0, "{}", b.f_front);
         // ideal split: F_xF / F_xR = F_zF / F_zR
@@ -255,7 +255,7 @@ mod tests {
             (Distribution::EqBd, 0.5),
             (Distribution::EcBd, 1.0),
         ] {
-            let b = vehicle(d).braking(0.6, 0.6, 932.3);
+            let b = vehicle(d).braking(0.6, 0.6, 932.3, None);
             assert!((b.electric_wheel - s * b.f_front * 0.289).abs() < 1e-9);
         }
     }
@@ -265,9 +265,9 @@ mod tests {
         let v = vehicle(Distribution::EqBd);
         let t = 0.33;
         let h = 1e-6;
-        let b = v.braking(t, t, 900.0);
-        let bp = v.braking(t + h, t, 900.0);
-        let bm = v.braking(t - h, t, 900.0);
+        let b = v.braking(t, t, 900.0, None);
+        let bp = v.braking(t + h, t, 900.0, None);
+        let bm = v.braking(t - h, t, 900.0, None);
         assert!(((bp.t_reg - bm.t_reg) / (2.0 * h) - b.dt_reg).abs() < 1e-4 * b.dt_reg.abs());
         assert!(((bp.t_hyd - bm.t_hyd) / (2.0 * h) - b.dt_hyd).abs() < 1e-4 * b.dt_hyd.abs());
         let (r0, dr) = v.resistance(22.0);

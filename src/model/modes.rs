@@ -3,8 +3,8 @@
 //! coordinates [s, r, c, p1..pN, w]), and damped modes from the eigenvalues of the full
 //! right-hand side's Jacobian at the loaded MD state (needed for the compliant driveline).
 
-use crate::model::{Internals, Layout, Model};
-use crate::params::{ParamError, Params, StiffnessModel};
+use super::{Layout, Model, Outputs, RunState};
+use crate::params::{ParamError, Params, ShaperKind, StiffnessModel};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -149,15 +149,16 @@ pub fn damped_modes(params: &Params) -> Result<Vec<DampedMode>, ParamError> {
     let mut jac = DMatrix::zeros(nk, nk);
     let mut fp = vec![0.0; l.dim];
     let mut fm = vec![0.0; l.dim];
-    let mut it = Internals::default();
+    let mut it = Outputs::default();
+    let run = RunState::initial(&m);
     let t = 0.5 * p.transition_time_s;
     for (cj, &j) in keep.iter().enumerate() {
         let h = 1e-7 * (1.0 + y0[j].abs()) * if j < l.nq { 1e-3 } else { 1.0 };
         let mut y = y0.clone();
         y[j] += h;
-        m.eval::<true>(t, t, &y, &mut fp, &mut it);
+        m.eval::<true>(&run, t, t, &y, &mut fp, &mut it);
         y[j] = y0[j] - h;
-        m.eval::<true>(t, t, &y, &mut fm, &mut it);
+        m.eval::<true>(&run, t, t, &y, &mut fm, &mut it);
         for (ci, &i) in keep.iter().enumerate() {
             jac[(ci, cj)] = (fp[i] - fm[i]) / (2.0 * h);
         }
@@ -184,6 +185,26 @@ pub fn damped_modes(params: &Params) -> Result<Vec<DampedMode>, ParamError> {
         });
     }
     Ok(modes)
+}
+
+/// First oscillatory driveline mode (f_n [Hz], ζ) of the parameters with the conventional step
+/// (damped modes of the Jacobian, spec §15.5; the paper set's 174 Hz mode of §10 likewise):
+/// the design mode of the input-shaped ramp when `zv_freq_Hz` = 0. An error, not a silent
+/// default, when the analysis finds no oscillatory mode.
+pub fn first_driveline_mode(params: &Params) -> Result<(f64, f64), ParamError> {
+    let mut q = params.clone();
+    q.shaper = ShaperKind::Conventional;
+    damped_modes(&q)?
+        .iter()
+        .find(|m| m.f_hz > 0.1)
+        .map(|m| (m.f_hz, m.zeta))
+        .ok_or_else(|| ParamError::OutOfRange {
+            key: "zv_freq_Hz".into(),
+            value: format!("{}", params.zv_freq_Hz),
+            allowed: "> 0 Hz: the modal analysis found no oscillatory driveline mode to \
+                      design the input-shaped ramp at (spec §15.5)"
+                .into(),
+        })
 }
 
 #[cfg(test)]

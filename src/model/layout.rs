@@ -1,0 +1,63 @@
+//! Index map of the state vector (spec §1) and the constants of the compliant driveline
+//! (spec §15.2).
+
+/// Index map of the state vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Number of planets N.
+    pub n: usize,
+    /// Number of position coordinates (4 + N, + 1 with compliance).
+    pub nq: usize,
+    /// Index of ω_ref (rigid reference wheel speed).
+    pub w_ref: usize,
+    /// Index of the external work W.
+    pub work: usize,
+    /// Index of the lagged motor torque, if any.
+    pub lag: Option<usize>,
+    /// Index of ω_v (body speed / r_w), with compliance.
+    pub body: Option<usize>,
+    /// Total dimension.
+    pub dim: usize,
+}
+
+impl Layout {
+    /// e_s.
+    pub const ES: usize = 0;
+    /// φ_r.
+    pub const PR: usize = 1;
+    /// φ_c.
+    pub const PC: usize = 2;
+    /// e_p1 (planets follow).
+    pub const EP: usize = 3;
+    /// e_w (final-drive output / wheel).
+    pub fn ew(&self) -> usize {
+        3 + self.n
+    }
+    /// e_h = φ_h − φ_d (compliance only).
+    pub fn eh(&self) -> usize {
+        4 + self.n
+    }
+    /// Rate of position coordinate i.
+    pub fn rate(&self, i: usize) -> usize {
+        self.nq + i
+    }
+}
+
+/// Constants of the compliant driveline (§15.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Compliance {
+    /// Final-drive output inertia J_fd [kg·m²].
+    pub j_fd: f64,
+    /// Front hub inertia J_h [kg·m²].
+    pub j_hub: f64,
+    /// Body inertia J_veh = J_v − J_fd − J_h [kg·m²].
+    pub j_body: f64,
+    /// Half-shaft stiffness, both sides, k_hs [N·m/rad].
+    pub k_hs: f64,
+    /// Half-shaft damping, both sides, c_hs [N·m·s/rad].
+    pub c_hs: f64,
+    /// Axle slip stiffness C_κ (two tyres) [N].
+    pub c_kappa: f64,
+    /// Relaxation length σ [m].
+    pub sigma: f64,
+}

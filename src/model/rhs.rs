@@ -1,0 +1,510 @@
+//! The right-hand side of the equations of motion (spec §1–§7, §15): mesh deflections, the
+//! backlash dead zone (§4.2), angle-varying stiffness (§4.4), contact-only mesh damping (§4.5),
+//! brake B1, output shaft, final drive and vehicle (§5, §15.2), the motor command through the
+//! shaper and the motor envelope (§7), the hydraulic fill, the rigid reference (§8) and the
+//! external work. The constant [`Model`] reads the runtime state ([`RunState`]: outside
+//! inputs and the shaper's discrete state) that the simulation owns and hands in per segment.
+
+use super::gear::sin_cos_cycles;
+use super::layout::Layout;
+use super::outputs::Outputs;
+use super::vehicle::Braking;
+use super::{Model, MAX_HARMONICS};
+use crate::inputs::Inputs;
+use crate::shaper::{DiscreteState, Shaper, Signals};
+use crate::solver::OdeSystem;
+use std::f64::consts::PI;
+
+/// The runtime state the right-hand side reads beside the constant [`Model`]: the outside
+/// inputs in force and the discrete state of a stateful shaper. Owned by
+/// [`crate::sim::Simulation`] and fixed over an integration segment.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunState {
+    /// Outside inputs in force (src/inputs.rs); `None` entries = the internal scenario.
+    pub inputs: Inputs,
+    /// Discrete state of a stateful shaper; `None` for the stateless shapers.
+    pub shaper: Option<DiscreteState>,
+}
+
+impl RunState {
+    /// The state at the start of a run of `model`: no outside inputs, the shaper's initial
+    /// discrete state.
+    pub fn initial(model: &Model) -> Self {
+        RunState {
+            inputs: Inputs::default(),
+            shaper: model.shaper.initial_state(),
+        }
+    }
+}
+
+/// Dead zone κ(δ) of §4.2 and whether the mesh is in contact.
+#[inline(always)]
+pub(super) fn dead_zone(d: f64, db: f64) -> (f64, bool) {
+    if d > db {
+        (d - db, true)
+    } else if d < -db {
+        (d + db, true)
+    } else {
+        (0.0, false)
+    }
+}
+
+impl Model {
+    /// Outside body speed and its rate (v [m/s], v̇ [m/s²]) at t with `vehicle_coupling`.
+    #[inline(always)]
+    fn body_input(&self, run: &RunState, t: f64) -> (f64, f64) {
+        match &run.inputs.v_body {
+            Some(r) => r.at(t),
+            None => (self.vehicle.wheel_radius * self.omega_wheel0, 0.0),
+        }
+    }
+
+    /// Motor torque command (shaper, then the motor envelope) and its rate.
+    #[inline(always)]
+    fn motor_command(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        omega_sun: f64,
+        b: &Braking,
+    ) -> (f64, f64) {
+        let (cmd, dcmd) = match &run.inputs.t_m_cmd {
+            Some(r) => r.at(t),
+            None => self.shaper_torque(run, t, t_branch, omega_sun, b),
+        };
+        let lo = -self.vehicle.regen_limit(omega_sun);
+        let hi = self.vehicle.drive_limit(omega_sun);
+        if cmd < lo {
+            (lo, 0.0)
+        } else if cmd > hi {
+            (hi, 0.0)
+        } else {
+            (cmd, dcmd)
+        }
+    }
+
+    /// cos jθ, sin jθ for j = 1..J from (cos θ, sin θ) by the angle-addition recurrence.
+    #[inline(always)]
+    fn powers<const J: usize>(c1: f64, s1: f64) -> [(f64, f64); MAX_HARMONICS] {
+        let mut p = [(0.0, 0.0); MAX_HARMONICS];
+        let (mut c, mut s) = (c1, s1);
+        for pj in p.iter_mut().take(J) {
+            *pj = (c, s);
+            let cn = c * c1 - s * s1;
+            s = s * c1 + c * s1;
+            c = cn;
+        }
+        p
+    }
+
+    /// 1 + Σ_j (P_j cos jθ + Q_j sin jθ) (§4.4).
+    #[inline(always)]
+    fn stiffness_factor<const J: usize>(
+        pw: &[(f64, f64); MAX_HARMONICS],
+        pq: &[(f64, f64); MAX_HARMONICS],
+    ) -> f64 {
+        let mut f = 1.0;
+        for j in 0..J {
+            f += pq[j].0 * pw[j].0 + pq[j].1 * pw[j].1;
+        }
+        f
+    }
+
+    /// Evaluates the right-hand side at (t, y); the piecewise inputs take their branch from
+    /// `t_branch` (equal to t except at breakpoints). With `FULL` fills `out` with the internals (the
+    /// fields the right-hand side computes; [`Model::outputs_at`] completes the rest).
+    #[inline(always)]
+    pub fn eval<const FULL: bool>(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        out: &mut Outputs,
+    ) {
+        // the number of stiffness harmonics is a compile-time constant of the hot loop
+        match self.n_harm {
+            0 => self.eval_j::<FULL, 0>(run, t, t_branch, y, dy, out),
+            1 => self.eval_j::<FULL, 1>(run, t, t_branch, y, dy, out),
+            2 => self.eval_j::<FULL, 2>(run, t, t_branch, y, dy, out),
+            3 => self.eval_j::<FULL, 3>(run, t, t_branch, y, dy, out),
+            4 => self.eval_j::<FULL, 4>(run, t, t_branch, y, dy, out),
+            5 => self.eval_j::<FULL, 5>(run, t, t_branch, y, dy, out),
+            6 => self.eval_j::<FULL, 6>(run, t, t_branch, y, dy, out),
+            7 => self.eval_j::<FULL, 7>(run, t, t_branch, y, dy, out),
+            _ => self.eval_j::<FULL, MAX_HARMONICS>(run, t, t_branch, y, dy, out),
+        }
+    }
+
+    #[inline(always)]
+    fn eval_j<const FULL: bool, const J: usize>(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        out: &mut Outputs,
+    ) {
+        let l = &self.layout;
+        let n = l.n;
+        let nq = l.nq;
+        let (q, qd) = (&y[..nq], &y[nq..2 * nq]);
+        let e_s = q[Layout::ES];
+        let phi_r = q[Layout::PR];
+        let phi_c = q[Layout::PC];
+        let de_s = qd[Layout::ES];
+        let w_r = qd[Layout::PR];
+        let w_c = qd[Layout::PC];
+        let ew = l.ew();
+        let e_w = q[ew];
+        let de_w = qd[ew];
+        let w_s = de_s + (1.0 + self.rho) * w_c;
+        let w_w = de_w + w_c * self.inv.i0;
+
+        // mesh angles (§4.4): z_s (φ_s − φ_c) = z_s e_s + z_r φ_c; z_r (φ_c − φ_r)
+        let (ss, cs) =
+            sin_cos_cycles((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI));
+        let (sr, cr) = sin_cos_cycles(self.gear.z_ring * (phi_c - phi_r) * (0.5 / PI));
+        let pw_s = Self::powers::<J>(cs, ss);
+        let pw_r = Self::powers::<J>(cr, sr);
+
+        let mut sum_fs = 0.0;
+        let mut sum_fr = 0.0;
+        let mut sum_carrier = 0.0;
+        let (rbs, rbp, rbr) = (self.r_bs, self.r_bp, self.r_br);
+        for i in 0..n {
+            let e_p = q[Layout::EP + i];
+            let de_p = qd[Layout::EP + i];
+            // deflections (§4.1)
+            let d_s = rbs * e_s + rbp * e_p;
+            let d_r = rbr * phi_r - rbp * e_p;
+            let dd_s = rbs * de_s + rbp * de_p;
+            let dd_r = rbr * w_r - rbp * de_p;
+            // stiffness (§4.4): angle 2π(ξ) = θ − 2πγ
+            let k_s = self.k_sp * Self::stiffness_factor::<J>(&pw_s, &self.pq_s[i]);
+            let k_r = self.k_rp * Self::stiffness_factor::<J>(&pw_r, &self.pq_r[i]);
+            // backlash (§4.2) and contact-only damping (§4.5)
+            let (ks, in_s) = dead_zone(d_s, self.db_s);
+            let (kr, in_r) = dead_zone(d_r, self.db_r);
+            let f_s = k_s * ks
+                + if in_s || !self.contact_only {
+                    self.c_sp * dd_s
+                } else {
+                    0.0
+                };
+            let f_r = k_r * kr
+                + if in_r || !self.contact_only {
+                    self.c_rp * dd_r
+                } else {
+                    0.0
+                };
+            sum_fs += f_s;
+            sum_fr += f_r;
+            sum_carrier += (rbs + rbp) * f_s + (rbr - rbp) * f_r;
+            // planet (§5): J_p φ̈_p = −r_bp F_s + r_bp F_r
+            let acc_p = rbp * (f_r - f_s) * self.inv.planet;
+            dy[nq + Layout::EP + i] = acc_p;
+            if FULL {
+                out.acc_planet[i] = acc_p;
+                out.delta_s[i] = d_s;
+                out.delta_r[i] = d_r;
+                out.f_s[i] = f_s;
+                out.f_r[i] = f_r;
+                out.k_s[i] = k_s;
+                out.k_r[i] = k_r;
+            }
+        }
+
+        // vehicle side
+        let v_wheel = self.vehicle.wheel_radius * w_w;
+        let r_w = self.vehicle.wheel_radius;
+        // body speed: the body state, the wheel (rigid set), or the outside input (coupling)
+        let (omega_body, v_body, acc_body_in) = if self.coupling {
+            let (v, dv) = self.body_input(run, t);
+            (v / r_w, v, dv / r_w)
+        } else {
+            match (self.compliance, l.body) {
+                (Some(_), Some(b)) => (y[b], r_w * y[b], 0.0),
+                _ => (w_w, v_wheel, 0.0),
+            }
+        };
+        let pedal = run.inputs.brake_pedal.as_ref();
+        let mut braking = self.vehicle.braking(t, t_branch, w_s, pedal);
+        let (t_cmd, dt_cmd) = self.motor_command(run, t, t_branch, w_s, &braking);
+        let (t_m, dt_m) = match l.lag {
+            Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
+            None => (t_cmd, dt_cmd),
+        };
+        // hydraulic fill of the shaped torque (src/shaper.rs)
+        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
+        let (t_res, _) = self.vehicle.resistance(v_body);
+        // output shaft (§5): T_sh = k_w(φ_c − i0 φ_w) + c_w(φ̇_c − i0 φ̇_w) = −i0 (k_w e_w + c_w ė_w)
+        let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);
+
+        let acc_sun = (t_m - rbs * sum_fs) * self.inv.sun;
+        let acc_ring = (-rbr * sum_fr - self.k_b1 * phi_r - self.c_b1 * w_r) * self.inv.ring;
+        let acc_carrier = (sum_carrier - t_sh) * self.inv.carrier;
+
+        let mut work_rate;
+        let acc_wheel;
+        match (self.compliance, l.body) {
+            (Some(c), Some(ib)) => {
+                // §15.2: φ_w is the final-drive output φ_d; e_h = φ_h − φ_d
+                let eh = l.eh();
+                let e_h = q[eh];
+                let de_h = qd[eh];
+                let w_hub = w_w + de_h;
+                let u = y[ib + 1];
+                let t_hs = -(c.k_hs * e_h + c.c_hs * de_h);
+                // tyre (§15.2): F_x = (C_κ/σ) u
+                let f_x = c.c_kappa / c.sigma * u;
+                acc_wheel = (self.i0 * t_sh - t_hs) / c.j_fd;
+                let acc_hub = (t_hs - r_w * f_x - braking.t_hyd_front) / c.j_hub;
+                // body (§15.2); with coupling its speed is the input and this is what a body of
+                // inertia J_veh under T_res(v) would do (for the outputs a and jerk)
+                let acc_body = (r_w * f_x - t_res - braking.t_hyd_rear) / c.j_body;
+                let du = r_w * (w_hub - omega_body) - v_body.abs() / c.sigma * u;
+                dy[eh] = de_h;
+                dy[l.rate(eh)] = acc_hub - acc_wheel;
+                dy[ib] = if self.coupling { acc_body_in } else { acc_body };
+                dy[ib + 1] = du;
+                if FULL {
+                    out.t_hs = t_hs;
+                    out.f_x = f_x;
+                    out.du = du;
+                    out.acc_body = acc_body;
+                    out.acc_hub = acc_hub;
+                    out.t_coupling = r_w * f_x;
+                    out.dt_coupling = r_w * c.c_kappa / c.sigma * du;
+                    out.t_hyd_body = braking.t_hyd_rear;
+                }
+                work_rate = t_m * w_s - braking.t_hyd_front * w_hub;
+                work_rate -= if self.coupling {
+                    // power into the outside body
+                    r_w * f_x * omega_body
+                } else {
+                    (t_res + braking.t_hyd_rear) * omega_body
+                };
+            }
+            _ => {
+                let t_d = t_res + braking.t_hyd;
+                if self.coupling {
+                    // the wheel (with the body) is outside: its motion is the input, and the
+                    // output shaft delivers i0 T_sh to it
+                    acc_wheel = acc_body_in;
+                    work_rate = t_m * w_s - self.i0 * t_sh * w_w;
+                } else {
+                    acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
+                    work_rate = t_m * w_s - t_d * w_w;
+                }
+                if FULL {
+                    out.t_coupling = self.i0 * t_sh;
+                    out.t_hyd_body = braking.t_hyd;
+                }
+            }
+        }
+        if !work_rate.is_finite() {
+            work_rate = f64::NAN;
+        }
+
+        // rigid reference (§8, §16.7): same commands, power cap and resistance at its own speed
+        let w_ref = y[l.w_ref];
+        let w_s_ref = w_ref * self.i_tot;
+        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref, pedal);
+        let (t_m_ref, dt_m_ref) = match l.lag {
+            Some(_) => (t_m, 0.0),
+            None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
+        };
+        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        let (t_res_ref, _) = self.vehicle.resistance(self.vehicle.wheel_radius * w_ref);
+        let acc_ref = (self.i_tot * t_m_ref - t_res_ref - b_ref.t_hyd) * self.inv.eq;
+
+        // positions' rates
+        dy[..nq].copy_from_slice(qd);
+        // conditioned accelerations (§1 map)
+        dy[nq + Layout::ES] = acc_sun - (1.0 + self.rho) * acc_carrier;
+        dy[nq + Layout::PR] = acc_ring;
+        dy[nq + Layout::PC] = acc_carrier;
+        for d in dy[nq + Layout::EP..nq + Layout::EP + n].iter_mut() {
+            *d += self.kappa_p * acc_carrier;
+        }
+        dy[nq + ew] = acc_wheel - acc_carrier * self.inv.i0;
+        dy[l.w_ref] = acc_ref;
+        dy[l.work] = work_rate;
+        if let Some(il) = l.lag {
+            dy[il] = dt_m;
+        }
+        if !FULL {
+            return;
+        }
+        out.t_m = t_m;
+        out.t_cmd = t_cmd;
+        out.dt_m = dt_m;
+        out.braking = braking;
+        out.t_res = t_res;
+        out.t_sh = t_sh;
+        out.dt_sh = -self.i0 * (self.k_w * de_w + self.c_w * dy[nq + ew]);
+        if self.compliance.is_none() {
+            out.dt_coupling = self.i0 * out.dt_sh;
+        }
+        out.acc_sun = acc_sun;
+        out.acc_ring = acc_ring;
+        out.acc_carrier = acc_carrier;
+        out.acc_wheel = acc_wheel;
+        out.acc_ref = acc_ref;
+    }
+
+    /// Motor-torque command of the shaper at (t, t_branch) and motor speed ω_s, given the
+    /// braking quantities `b` at t (before the motor envelope). The input-shaped ramp evaluates
+    /// the regenerative command at the shifted times t − t_i.
+    #[inline]
+    pub fn shaper_torque(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        omega_sun: f64,
+        b: &Braking,
+    ) -> (f64, f64) {
+        match &self.shaper {
+            Shaper::InputShaped(z) if !z.shape_regen => {
+                // T_reg unshaped, only the removal of T_md convolved with the impulses
+                if t_branch < self.t0 {
+                    return (self.t_md, 0.0);
+                }
+                let (mut v, mut dv) = (b.t_reg, b.dt_reg);
+                for (&a, &ti) in z.amplitudes.iter().zip(&z.times) {
+                    let (x, dx) = z.md_part(t - ti, t_branch - ti, self.t0, self.t_md);
+                    v += a * x;
+                    dv += a * dx;
+                }
+                (v, dv)
+            }
+            Shaper::InputShaped(z) => {
+                if t_branch < self.t0 {
+                    return (self.t_md, 0.0);
+                }
+                let (mut v, mut dv) = (0.0, 0.0);
+                for (&a, &ti) in z.amplitudes.iter().zip(&z.times) {
+                    let reg = if ti == 0.0 {
+                        (b.t_reg, b.dt_reg)
+                    } else {
+                        let pedal = run.inputs.brake_pedal.as_ref();
+                        let bb = self
+                            .vehicle
+                            .braking(t - ti, t_branch - ti, omega_sun, pedal);
+                        (bb.t_reg, bb.dt_reg)
+                    };
+                    let (x, dx) = z.base(t - ti, t_branch - ti, self.t0, self.t_md, reg);
+                    v += a * x;
+                    dv += a * dx;
+                }
+                (v, dv)
+            }
+            s => s.command(
+                run.shaper.as_ref(),
+                t,
+                t_branch,
+                self.t0,
+                self.t_md,
+                b.t_reg,
+                b.dt_reg,
+            ),
+        }
+    }
+
+    /// Hydraulic fill (key `hydraulic_fill`): from t0 on, adds to the front hydraulic torque the
+    /// regenerative demand the motor does not deliver, i_tot (min(T_m, 0) − T_reg) when positive
+    /// (with `hydraulic_fill_drive`: i_tot (T_m − T_reg)), at the wheels [N·m].
+    #[inline]
+    pub fn apply_hydraulic_fill(&self, t_branch: f64, b: &mut Braking, t_m: f64, dt_m: f64) {
+        if !self.params.hydraulic_fill || t_branch < self.t0 {
+            return;
+        }
+        let (tm, dtm) = if self.params.hydraulic_fill_drive || t_m < 0.0 {
+            (t_m, dt_m)
+        } else {
+            (0.0, 0.0)
+        };
+        let gap = tm - b.t_reg;
+        if gap > 0.0 {
+            let fill = self.i_tot * gap;
+            let dfill = self.i_tot * (dtm - b.dt_reg);
+            b.t_hyd_front += fill;
+            b.t_hyd += fill;
+            b.dt_hyd += dfill;
+        }
+    }
+
+    /// The signals of the shaper conditions at (t, y) (branch of the braking command from
+    /// `t_branch`): coast-flank margin of the sun meshes, slip speed ω_s − i_tot ω_w, T_reg.
+    pub fn shaper_signals(&self, run: &RunState, t: f64, t_branch: f64, y: &[f64]) -> Signals {
+        let l = &self.layout;
+        let nq = l.nq;
+        let e_s = y[Layout::ES];
+        let mut dmax = f64::NEG_INFINITY;
+        for i in 0..l.n {
+            dmax = dmax.max(self.r_bs * e_s + self.r_bp * y[Layout::EP + i]);
+        }
+        let w_c = y[nq + Layout::PC];
+        let w_s = y[nq + Layout::ES] + (1.0 + self.rho) * w_c;
+        let w_w = y[nq + l.ew()] + w_c / self.i0;
+        let b = self
+            .vehicle
+            .braking(t, t_branch, w_s, run.inputs.brake_pedal.as_ref());
+        Signals {
+            t,
+            coast_margin: dmax + self.db_s,
+            slip_speed: w_s - self.i_tot * w_w,
+            t_reg: b.t_reg,
+            dt_reg: b.dt_reg,
+        }
+    }
+}
+
+/// The model seen by the integrator on one segment between breakpoints.
+pub struct Segment<'a> {
+    /// The model.
+    pub model: &'a Model,
+    /// The runtime state in force over the segment (inputs, shaper discrete state).
+    pub run: &'a RunState,
+    /// Time that selects the branch of piecewise inputs (segment midpoint).
+    pub t_branch: f64,
+    /// Whether contact changes are events.
+    pub events: bool,
+}
+
+impl OdeSystem for Segment<'_> {
+    fn dim(&self) -> usize {
+        self.model.layout.dim
+    }
+    #[inline]
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        let mut out = Outputs::default();
+        self.model
+            .eval::<false>(self.run, t, self.t_branch, y, dydt, &mut out);
+    }
+    fn n_events(&self) -> usize {
+        if self.events {
+            4 * self.model.layout.n
+        } else {
+            0
+        }
+    }
+    fn events(&self, _t: f64, y: &[f64], g: &mut [f64]) {
+        let m = self.model;
+        let n = m.layout.n;
+        for i in 0..n {
+            let e_p = y[Layout::EP + i];
+            let d_s = m.r_bs * y[Layout::ES] + m.r_bp * e_p;
+            let d_r = m.r_br * y[Layout::PR] - m.r_bp * e_p;
+            g[4 * i] = d_s - m.db_s;
+            g[4 * i + 1] = d_s + m.db_s;
+            g[4 * i + 2] = d_r - m.db_r;
+            g[4 * i + 3] = d_r + m.db_r;
+        }
+    }
+}
