@@ -69,6 +69,17 @@ pub enum SimError {
     /// A saved state that does not fit this model.
     #[error("state does not match the model: {0}")]
     BadState(String),
+    /// The work budget of one advance call ([`Simulation::set_step_budget`]) ran out before
+    /// the target time; the state is kept at the last accepted point `t`.
+    #[error("work budget exhausted: {steps} integrator steps (accepted + rejected) used, stopped at t = {t} s before the target {target} s")]
+    WorkBudget {
+        /// The budget [integrator steps].
+        steps: u64,
+        /// Time reached [s].
+        t: f64,
+        /// Target time [s].
+        target: f64,
+    },
 }
 
 /// Value-based snapshot of a simulation (no pointers): enough to continue bit-identically.
@@ -133,6 +144,8 @@ pub struct Simulation {
     breakpoints: Vec<f64>,
     /// Runtime state the model reads: outside inputs, the shaper's discrete state.
     run: RunState,
+    /// Largest number of integrator steps one advance call may take (`None`: unbounded).
+    step_budget: Option<u64>,
 }
 
 impl Simulation {
@@ -158,6 +171,7 @@ impl Simulation {
             y,
             breakpoints,
             run,
+            step_budget: None,
         })
     }
 
@@ -248,6 +262,37 @@ impl Simulation {
         Ok(())
     }
 
+    /// Bounds the work of every later advance call ([`Simulation::advance_to`],
+    /// [`Simulation::advance_sampled`], [`Simulation::run_sampled`]) to `budget` integrator
+    /// steps (accepted + rejected; `None`: unbounded, the default). A call that needs more ends
+    /// with [`SimError::WorkBudget`] at its last accepted point, from which a later call can
+    /// continue: the work of one call is bounded whatever the target time or the dynamics.
+    pub fn set_step_budget(&mut self, budget: Option<u64>) -> Result<(), SimError> {
+        if budget == Some(0) {
+            return Err(SimError::Solver(SolverError::InvalidOptions(
+                "the step budget must be >= 1".into(),
+            )));
+        }
+        if let Some(b) = budget {
+            self.solver.set_max_steps_per_call(b)?;
+        } else {
+            self.solver.set_max_steps_per_call(u64::MAX)?;
+        }
+        self.step_budget = budget;
+        Ok(())
+    }
+
+    /// The work budget per advance call ([`Simulation::set_step_budget`]).
+    pub fn step_budget(&self) -> Option<u64> {
+        self.step_budget
+    }
+
+    /// Integrator steps taken so far (accepted + rejected).
+    fn steps_taken(&self) -> u64 {
+        let st = self.solver.stats();
+        st.accepted + st.rejected
+    }
+
     /// Advances to exactly `t_end`, stopping and restarting the integrator at every breakpoint.
     /// On error the state stays at the last accepted step.
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimError> {
@@ -275,7 +320,19 @@ impl Simulation {
         }
         // next grid index strictly after the current time
         let mut k_next = dt.map(|d| (self.t / d + 1e-9).floor() as u64 + 1);
+        let steps0 = self.steps_taken();
         while self.t < t_end {
+            if let Some(budget) = self.step_budget {
+                let used = self.steps_taken() - steps0;
+                if used >= budget {
+                    return Err(SimError::WorkBudget {
+                        steps: budget,
+                        t: self.t,
+                        target: t_end,
+                    });
+                }
+                self.solver.set_max_steps_per_call(budget - used)?;
+            }
             // shaper mode changes due at the current point (timed, or conditions already met)
             self.shaper_transitions();
             let brk = self.next_break(self.t, t_end);
@@ -378,6 +435,15 @@ impl Simulation {
                 self.solver.reset();
             } else {
                 self.t = t;
+                if let (Err(SolverError::TooManySteps { .. }), Some(budget)) =
+                    (&res, self.step_budget)
+                {
+                    return Err(SimError::WorkBudget {
+                        steps: budget,
+                        t: self.t,
+                        target: t_end,
+                    });
+                }
                 res?;
                 let at_break = self.t >= hard_end
                     && (hard_end < t_end

@@ -1093,6 +1093,18 @@ impl Dop853 {
         Ok(())
     }
 
+    /// Change the limit of step attempts per [`Dop853::integrate`] call (≥ 1): a call that
+    /// needs more returns [`SolverError::TooManySteps`] at its last accepted point.
+    pub fn set_max_steps_per_call(&mut self, n: u64) -> Result<(), SolverError> {
+        if n == 0 {
+            return Err(SolverError::InvalidOptions(
+                "max_steps_per_call must be >= 1".into(),
+            ));
+        }
+        self.opts.max_steps_per_call = n;
+        Ok(())
+    }
+
     /// Controller parameters.
     pub fn controller(&self) -> &ControllerParams {
         &self.ctrl

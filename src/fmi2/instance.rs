@@ -386,6 +386,18 @@ pub struct Instance {
 pub const N_INPUTS: usize = 3;
 
 /// Start values of the inputs (from the variable table).
+/// The FMU's time horizon [s]: startTime, stopTime and the end of every communication step
+/// must lie in 0..=this (about 11.6 days; f64 time then resolves 1e-10 s, far below the
+/// integrator's steps). Larger times are refused with fmi2Error instead of an unbounded
+/// integration.
+pub const TIME_HORIZON_S: f64 = 1e6;
+
+/// Work budget of one FMI call that integrates (fmi2DoStep, fmi2ExitInitializationMode with
+/// startTime > 0, a getter that builds the simulation): at most this many integrator steps
+/// (accepted + rejected), about 0.3–0.6 s of CPU and, at the default tolerance, about 2.5 s
+/// of the standard scenario. A step that needs more returns fmi2Discard at the reached time.
+pub const STEP_BUDGET: u64 = 200_000;
+
 fn input_starts() -> [f64; N_INPUTS] {
     let mut u = [0.0; N_INPUTS];
     for v in vars::VARIABLES.iter() {
@@ -620,15 +632,15 @@ impl Instance {
                 )));
             }
         }
-        if !(start.is_finite() && start >= 0.0) {
+        if !(start.is_finite() && (0.0..=TIME_HORIZON_S).contains(&start)) {
             return Err(Fail::error(format!(
-                "startTime = {start} must be finite and >= 0 (the scenario starts at t = 0)"
+                "startTime = {start} s is outside 0..{TIME_HORIZON_S:e} s (the scenario's times are absolute and start at t = 0; {TIME_HORIZON_S:e} s is the FMU's time horizon)"
             )));
         }
         if let Some(t) = stop {
-            if !(t.is_finite() && t >= start) {
+            if !(t.is_finite() && t >= start && t <= TIME_HORIZON_S) {
                 return Err(Fail::error(format!(
-                    "stopTime = {t} must be finite and >= startTime = {start}"
+                    "stopTime = {t} s is outside startTime = {start} s ..{TIME_HORIZON_S:e} s (the FMU's time horizon)"
                 )));
             }
         }
@@ -736,10 +748,15 @@ impl Instance {
             let mut sim = Simulation::with_settings(&params, self.settings()).map_err(|e| {
                 Fail::error(format!("cannot build the model from the parameters: {e}"))
             })?;
+            let budget = STEP_BUDGET;
+            sim.set_step_budget(Some(budget))
+                .map_err(|e| Fail::error(format!("work budget: {e}")))?;
             if self.start_time > 0.0 {
+                // the scenario's times are absolute: the state at startTime is the scenario's,
+                // integrated from t = 0 within one call's work budget
                 sim.advance_to(self.start_time).map_err(|e| {
                     Fail::error(format!(
-                        "integrating the scenario from t = 0 to startTime = {} failed: {e}",
+                        "integrating the scenario from t = 0 to startTime = {} s failed: {e} (one FMI call may take at most {budget} integrator steps)",
                         self.start_time
                     ))
                 })?;
@@ -1162,6 +1179,12 @@ impl Instance {
                 "communicationStepSize = {h} must be finite and > 0"
             )));
         }
+        if !(t + h <= TIME_HORIZON_S) {
+            return Err(Fail::error(format!(
+                "the step from {t} s by {h} s ends at {} s, beyond the FMU's time horizon of {TIME_HORIZON_S:e} s",
+                t + h
+            )));
+        }
         let stop = self.stop_time;
         let log_solver = self.cat_enabled(CAT_SOLVER);
         let log_backlash = self.cat_enabled(CAT_BACKLASH);
@@ -1220,6 +1243,10 @@ impl Instance {
         }
         match res {
             Ok(()) => Ok(Status::Ok),
+            Err(SimError::WorkBudget { steps, .. }) => Err(Fail::discard(format!(
+                "the step to {target} s needs more than the work budget of {steps} integrator steps per fmi2DoStep; \
+                 the FMU stopped at t = {reached} s (fmi2GetRealStatus(fmi2LastSuccessfulTime)): take shorter communication steps"
+            ))),
             Err(SimError::Solver(e)) => Err(Fail::discard(format!(
                 "the integrator could not complete the step to {target}: {e}; the FMU stopped at t = {reached} \
                  (fmi2GetRealStatus(fmi2LastSuccessfulTime))"
