@@ -2,7 +2,12 @@
 # Sourced by scripts/test and scripts/demo: make sure .venv exists and matches
 # requirements.txt. Reuses an existing venv; reinstalls when requirements.txt changed
 # (its SHA-256 is kept in .venv/.requirements.sha256). Expects the cwd to be the repo root.
+# Also (re)writes .venv/.../site-packages/pgep_py.pth, one line with the absolute path of
+# scripts/, so the venv imports the package scripts/pgep_py from anywhere: every Python tool
+# runs as `.venv/bin/python -m pgep_py.<sub>.<tool> --help` (no install step, nothing to
+# rebuild when a file changes; rewritten on every call, so a moved clone heals itself).
 #   PYTHON=python3.11 scripts/test   chooses the interpreter for a new venv.
+#   source scripts/_venv.sh && pgep_venv   sets up the venv by hand (e.g. on a fresh clone).
 
 pgep_venv() {
     local py="${PYTHON:-python3}"
@@ -31,4 +36,7 @@ pgep_venv() {
     else
         echo "==> .venv is up to date with requirements.txt"
     fi
+    local site
+    site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_path("purelib"))')"
+    printf '%s\n' "$(pwd -P)/scripts" > "$site/pgep_py.pth"
 }

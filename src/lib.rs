@@ -3,6 +3,8 @@
 //! A safe-Rust library of the corrected PGEP model of `model-spec.md` (seed: Wang et al.,
 //! MSSP 2021) and, in [`fmi2`], an FMI 2.0 Co-Simulation C ABI around it.
 //!
+//! Every `§N` reference in this crate cites `modelDescription/documentation/model-spec.md`.
+//!
 //! Data flows one way: [`params::Params`] → derived constants ([`gear::GearSet`],
 //! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
 //! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].

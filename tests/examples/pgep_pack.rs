@@ -7,7 +7,9 @@
 //! one variable table (`pgep::fmi2::MODEL_DESCRIPTION_XML`, `DOCUMENTATION_HTML`), the shared
 //! library as `binaries/linux64/pgep.so`, and the reference result of the default experiment
 //! (`documentation/reference_default_experiment.csv`: the contract outputs every 1 ms), computed
-//! here through the same safe `Instance` code that the exported FMI functions run.
+//! here through the same safe `Instance` code that the exported FMI functions run, and the
+//! model's specification (`documentation/model-spec.md`, `documentation/fmu-interface.md`, the
+//! texts that the code's `§N` references cite; kept in `modelDescription/documentation/`).
 //! Entries use forward slashes and deflate, with a fixed timestamp (reproducible archives).
 
 use pgep::fmi2::instance::FMI2_CO_SIMULATION;
@@ -15,6 +17,12 @@ use pgep::fmi2::vars::{vr, DEFAULT_EXPERIMENT};
 use pgep::fmi2::{Instance, NoLog, Status, DOCUMENTATION_HTML, GUID, MODEL_DESCRIPTION_XML};
 use std::io::Write;
 use std::path::PathBuf;
+
+/// The model specification that every `§N` reference in the code cites.
+const MODEL_SPEC_MD: &str = include_str!("../../modelDescription/documentation/model-spec.md");
+/// The FMU interface contract (variable names, units, causalities).
+const FMU_INTERFACE_MD: &str =
+    include_str!("../../modelDescription/documentation/fmu-interface.md");
 
 const CONTRACT: [(&str, u32); 6] = [
     ("v", vr::V),
@@ -116,7 +124,7 @@ fn run() -> Result<(), String> {
             .last_modified_time(zip::DateTime::default())
             .unix_permissions(mode)
     };
-    let entries: [(&str, &[u8], u32); 4] = [
+    let entries: [(&str, &[u8], u32); 6] = [
         (
             "modelDescription.xml",
             MODEL_DESCRIPTION_XML.as_bytes(),
@@ -131,6 +139,16 @@ fn run() -> Result<(), String> {
         (
             "documentation/reference_default_experiment.csv",
             csv.as_bytes(),
+            0o644,
+        ),
+        (
+            "documentation/model-spec.md",
+            MODEL_SPEC_MD.as_bytes(),
+            0o644,
+        ),
+        (
+            "documentation/fmu-interface.md",
+            FMU_INTERFACE_MD.as_bytes(),
             0o644,
         ),
     ];

@@ -12,19 +12,17 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-if str(REPO / "scripts") not in sys.path:      # pytest.ini sets pythonpath too
-    sys.path.insert(0, str(REPO / "scripts"))
+# pytest.ini puts scripts/ on the path (pythonpath = scripts); the venv has it via a .pth file
+from pgep_py import data as pdata
+from pgep_py import fmu as pfmu
+from pgep_py import physics
+from pgep_py.paths import DIST_FMU
 
-from pgep_demo import data as pdata  # noqa: E402
-from pgep_demo import fmu as pfmu  # noqa: E402
-from pgep_demo import physics  # noqa: E402
-from pgep_demo.paths import DIST_FMU  # noqa: E402
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="session")

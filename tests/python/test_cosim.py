@@ -1,4 +1,4 @@
-"""scripts/cosim_driver.py: fmpy as master, the brake pedal from an outside driver model.
+"""pgep_py.cosim.driver: fmpy as master, the brake pedal from an outside driver model.
 
 The coupled run (use_brake_pedal_input = true, pedal ramp sent every communication step with
 its first-order derivative) matches the FMU's internal scenario: v and a within 1 %, the 10 Hz
@@ -8,15 +8,9 @@ the test's user properties."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-
-import cosim_driver  # noqa: E402
+from pgep_py.cosim import driver as cosim_driver
 
 STEPS = (1e-4, 1e-3, 1e-2)
 

@@ -1,4 +1,4 @@
-"""scripts/cosim_vehicle.py: PGEP.fmu coupled at the wheels (vehicle_coupling: v_body in,
+"""pgep_py.cosim.vehicle: PGEP.fmu coupled at the wheels (vehicle_coupling: v_body in,
 T_wheel_coupling and T_hyd_body out) to an outside vehicle body and an outside driver.
 
 The outside body's motion matches the FMU's internal-vehicle run: v and a within 1 %, the
@@ -11,17 +11,12 @@ coupling goes unstable near the explicit-coupling limit 2/ω of the coupling ele
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-
-import cosim_driver  # noqa: E402
-import cosim_vehicle as cv  # noqa: E402
+from pgep_py.cosim import driver as cosim_driver
+from pgep_py.cosim import vehicle as cv
 
 STEPS = (1e-4, 1e-3, 1e-2)
 

@@ -1,4 +1,4 @@
-"""The demo's table and figure code (scripts/pgep_demo), fed with the reference runs instead
+"""The demo's table and figure code (scripts/pgep_py), fed with the reference runs instead
 of FMU results. Needs no FMU; keeps scripts/demo from rotting while the FMU is rebuilt."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import csv
 
 import pytest
 
-from pgep_demo import data as pdata
-from pgep_demo import metrics as M
-from pgep_demo import plots, report
+from pgep_py import data as pdata
+from pgep_py import metrics as M
+from pgep_py import plots, report
 
 
 @pytest.fixture(scope="module")

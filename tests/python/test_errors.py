@@ -238,7 +238,6 @@ def test_serialize_deserialize_round_trip(model_description, unzipdir):
 
 CORRUPT_SCRIPT = textwrap.dedent(r"""
     import json, os, random, sys
-    sys.path.insert(0, sys.argv[3])
     from test_errors import Slave
     from fmpy import read_model_description
     from fmpy.fmi1 import FMICallException

@@ -1,4 +1,4 @@
-"""The Python metric implementation (scripts/pgep_demo) against the reference data itself.
+"""The Python metric implementation (scripts/pgep_py) against the reference data itself.
 
 Needs no FMU: recomputes ``metrics_from_csv`` of tests/data/metrics.json and
 compliant_metrics.json from the trimmed reference CSVs, and checks the closed-form commands of
@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pgep_demo import data as pdata
-from pgep_demo import metrics as M
-from pgep_demo import physics
+from pgep_py import data as pdata
+from pgep_py import metrics as M
+from pgep_py import physics
 
 REL = 5e-3          # 0.5 %
 PROFILES = ["conventional", "tsrbm_dt090"]

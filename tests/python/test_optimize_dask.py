@@ -1,4 +1,4 @@
-"""scripts/optimize_dask.py: the optimiser's population evaluated through sweep.run_sweep
+"""pgep_py.sweep.de (was scripts/optimize_dask.py): the optimiser's population evaluated through sweep.run_sweep
 (the sweeps' task function) on a 2-worker Dask LocalCluster gives exactly the serial
 optimisation, its optimum's J is the objective of a direct run, and with the settings of spec
 §15.7 (scipy DE, popsize 4, maxiter 2, seed 1, no polish) it lands on the reference's optimum
@@ -6,18 +6,12 @@ of §15.8."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
 
 pytest.importorskip("dask.distributed")
 
-import optimize_dask  # noqa: E402
-import sweep  # noqa: E402
+from pgep_py.sweep import de as optimize_dask  # noqa: E402
+from pgep_py.sweep import sweep  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +36,7 @@ def test_optimum_is_a_real_shaper_and_its_j_is_reproduced(runs, fmu_path):
     prob = optimize_dask.problem(True)
     row = sweep.run_case(str(fmu_path), 0, optimize_dask.candidate(x, prob), prob["stop_time"],
                          prob["interval"], prob["windows"])
-    assert optimize_dask.score(row, serial["refs"]) == j
+    assert optimize_dask.score(row, serial["refs"], prob["consts"]) == j
     # the references are the §15.8 Conventional values (55.0 m/s³, 71.5 m/s²)
     assert abs(serial["refs"]["jerk_peak_raw"] / 55.0 - 1) < 0.01
     assert abs(serial["refs"]["arp_rms_long"] / 71.5 - 1) < 0.01

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pgep_demo import fmu as pfmu
-from pgep_demo import metrics as M
-from pgep_demo import physics
+from pgep_py import fmu as pfmu
+from pgep_py import metrics as M
+from pgep_py import physics
 
 DT = 1e-4
 MD_WINDOW = (0.1, 0.2 - DT)        # motor-driven stage, before t0

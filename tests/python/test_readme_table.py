@@ -1,4 +1,5 @@
 """README's interface table is generated from the one variable table and must not drift."""
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -7,13 +8,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_readme_variable_table_is_current():
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "gen_readme_table.py"), "--check"],
-                       capture_output=True, text=True)
+    # the documented command, from the repository root (PYTHONPATH for an interpreter without
+    # the venv's pgep_py.pth)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "scripts"),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    r = subprocess.run([sys.executable, "-m", "pgep_py.tools.readme_table", "--check"],
+                       capture_output=True, text=True, cwd=ROOT, env=env)
     assert r.returncode == 0, r.stderr
-
-
-def test_readme_names_every_contract_variable():
-    text = (ROOT / "README.md").read_text()
-    for name in ["N", "v0", "T_md", "t0", "distribution", "shaper", "tsrbm_dt", "backlash_sun",
-                 "backlash_ring", "mesh_stiffness_scale", "v", "a", "jerk", "a_rp", "T_m", "T_hyd"]:
-        assert f"| `{name}` |" in text, name

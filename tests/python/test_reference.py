@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import pytest
 
-from pgep_demo import fmu as pfmu
-from pgep_demo import metrics as M
+from pgep_py import fmu as pfmu
+from pgep_py import metrics as M
 
 STOP = 0.6
 DT = 1e-4

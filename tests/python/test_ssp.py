@@ -1,20 +1,15 @@
-"""scripts/ssp/SystemStructure.ssd packed by scripts/build_ssp.py: an SSP 1.0 file that fmpy.ssp reads
+"""scripts/ssp/SystemStructure.ssd packed by pgep_py.tools.build_ssp: an SSP 1.0 file that fmpy.ssp reads
 (schema-validated) and simulates, the brake pedal coming from the system input."""
 
 from __future__ import annotations
 
-import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-
-import build_ssp  # noqa: E402
-import cosim_driver  # noqa: E402
+from pgep_py.cosim import driver as cosim_driver
+from pgep_py.tools import build_ssp
 
 ssd_mod = pytest.importorskip("fmpy.ssp.ssd")
 
@@ -106,12 +101,12 @@ def test_vehicle_fmu_is_the_body_of_the_coupling(vehicle_ssp, tmp_path):
 @pytest.mark.parametrize("gauss_seidel, h, tol_a", [(True, 1e-3, 0.01), (False, 1e-4, 0.01)])
 def test_vehicle_ssp_matches_the_internal_vehicle_run(vehicle_ssp, fmu_path, gauss_seidel, h,
                                                       tol_a):
-    """scripts/ssp_master.py (SSD parameter bindings, FMI initialization of the coupled
+    """pgep_py.cosim.ssp_master (SSD parameter bindings, FMI initialization of the coupled
     inputs) runs the SSP; the outside body follows the FMU's internal-vehicle run: v within
     0.1 %, a within 1 %, 10 Hz jerk within 5 %. Torques and speed are held over the step
     (no derivatives in SSP 1.0 connections): Gauss-Seidel at 1e-3 s, Jacobi at 1e-4 s."""
-    import cosim_vehicle
-    import ssp_master
+    from pgep_py.cosim import ssp_master
+    from pgep_py.cosim import vehicle as cosim_vehicle
 
     driver = cosim_driver.Driver()
     r = ssp_master.simulate(vehicle_ssp, 0.7, h, {"brake_pedal": lambda t: driver.pedal(t)[0]},
@@ -130,7 +125,7 @@ def test_vehicle_ssp_runs_in_fmpy_with_its_zero_start(vehicle_ssp, fmu_path):
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    import ssp_master
+    from pgep_py.cosim import ssp_master
 
     ssd = ssd_mod.read_ssd(str(vehicle_ssp))
     ps = ParameterSet(name="bindings")

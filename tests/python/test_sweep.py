@@ -1,18 +1,13 @@
-"""scripts/sweep.py: serial and Dask (2-worker LocalCluster on loopback) give identical
+"""pgep_py.sweep.sweep: serial and Dask (2-worker LocalCluster on loopback) give identical
 tables; a failing case is reported with its parameters and does not stop the sweep."""
 
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-
-import sweep  # noqa: E402
+from pgep_py.sweep import sweep
 
 pytest.importorskip("dask.distributed")
 pd = pytest.importorskip("pandas")

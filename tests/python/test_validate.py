@@ -6,7 +6,7 @@ import zipfile
 
 import pytest
 
-from pgep_demo.fmu import CONTRACT_OUTPUTS, EXTRA_OUTPUTS
+from pgep_py.fmu import CONTRACT_OUTPUTS, EXTRA_OUTPUTS
 
 # name: (type, unit, default start); unit None = Integer (FMI 2.0 Integers carry no unit)
 CONTRACT_PARAMETERS = {
@@ -51,6 +51,24 @@ def test_identity(model_description, fmu_path):
         names = set(z.namelist())
     assert "modelDescription.xml" in names
     assert "binaries/linux64/pgep.so" in names
+
+
+def test_documentation_ships_the_spec(fmu_path):
+    """documentation/ holds the texts every `§N` reference cites, byte for byte the
+    repository's copies (modelDescription/documentation/, refreshed by
+    pgep_py.tools.trim_reference_data), beside the generated index.html."""
+    from pgep_py.paths import SPEC_DIR
+
+    with zipfile.ZipFile(fmu_path) as z:
+        names = set(z.namelist())
+        for doc in ("model-spec.md", "fmu-interface.md"):
+            entry = f"documentation/{doc}"
+            assert entry in names, f"{entry} missing from {fmu_path}: {sorted(names)}"
+            assert z.read(entry) == (SPEC_DIR / doc).read_bytes(), f"{entry} is stale"
+        assert "documentation/index.html" in names
+    spec = (SPEC_DIR / "model-spec.md").read_text()
+    for section in ("## 8. Outputs and metrics", "### 15.7 Optimisation set-up"):
+        assert section in spec, section      # the sections the metric/objective code cites
 
 
 def test_default_experiment(model_description):

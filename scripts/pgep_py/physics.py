@@ -1,6 +1,6 @@
 """Closed-form parts of the model that tests can predict without integrating (spec §3, §6, §7).
 
-Every constant is read from ``tests/data/pgep-reference.toml`` (a copy of the spec's TOML),
+Every constant is read from ``src/data/pgep-reference.toml`` (the spec's TOML, the one copy),
 so there is one source of numbers. Only the braking demand, the front/rear split, the
 regenerative command and the reference TS-RBM cubic are here; the dynamics live in the FMU.
 """

@@ -1,17 +1,18 @@
-#!/usr/bin/env python3
 """The optimiser's population on Dask: scipy's differential evolution of the TS-RBM cubic
 (spec §7, §15.7) through dist/PGEP.fmu, each generation evaluated by ``sweep.run_sweep``, the
 same task function as the parameter sweeps, on a LocalCluster or a remote scheduler.
 
 Decision variables (Hermite form, ``tsrbm_form = 1``): Δt ∈ [0.03, 0.20] s, u0, u1 ∈ [0, 3].
-Objective (§8, §15.7): J = 0.35 ĵ_raw/ĵ_ref + 0.65 RMS(a_rp)/RMS_ref on fixed windows, the
-references from the Conventional run; a failed run or a candidate whose lash crossing is not
-reached scores J = 10 (the §15.7 guard). Default set: the compliant driveline (windows
-[0.2, 0.7] s), where shaping matters (§15.8).
+Objective (§8, §15.7): ``pgep_py.objective.objective``, J = κ1 ĵ_raw/ĵ_ref + κ2
+RMS(a_rp)/RMS_ref on fixed windows (κ and windows from src/data), the references from the
+Conventional run; a failed run or a candidate whose lash crossing is not reached by the long
+window's end − 0.1 s scores J = 10 (the §15.7 guard, as in the crate's ``metrics::objective``).
+Default set: the compliant driveline (windows of pgep-compliant.toml), where shaping matters
+(§15.8).
 
-    scripts/optimize_dask.py --popsize 4 --maxiter 2 --seed 1         # LocalCluster, 2 workers
-    scripts/optimize_dask.py --serial ...                              # same result, one process
-    scripts/optimize_dask.py --scheduler tcp://host:8786 ...           # a real cluster
+    .venv/bin/python -m pgep_py.sweep.de --popsize 4 --maxiter 2 --seed 1   # LocalCluster, 2 workers
+    .venv/bin/python -m pgep_py.sweep.de --serial ...                        # same result, one process
+    .venv/bin/python -m pgep_py.sweep.de --scheduler tcp://host:8786 ...     # a real cluster
 
 The Rust optimisers (``pgep optimize``, GA and NSGA-II) are faster per evaluation and use all
 local cores; this path is for populations spread over machines.
@@ -24,29 +25,26 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
+from .. import objective as pobjective
+from .. import params as pparams
+from . import sweep
 
-import sweep  # noqa: E402
-
+#: decision box of §7 / §15.7: Δt [s], u0, u1
 BOUNDS = [(0.03, 0.20), (0.0, 3.0), (0.0, 3.0)]
-PENALTY = 10.0
+PENALTY = pobjective.PENALTY
 
 
 def problem(compliant: bool = True) -> dict:
-    """Fixed parameters, stop time and windows of the optimisation set."""
-    from pgep_demo import metrics as pm
-
+    """Fixed parameters, stop time, windows and metric constants (κ, lash guard) of the
+    optimisation set; the windows and κ are those of the set's TOML in src/data."""
     # output grid 1e-5 s: a_rp RMS needs it (a 1e-4 s grid is nearly synchronous with the
     # 85 µs mesh period and under-reads the compliant Conventional a_rp RMS by a third)
     base = {"distribution": 3}
     if compliant:
         base["driveline_compliance"] = True
-        return {"base": base, "stop_time": 0.7, "windows": dict(pm.COMPLIANT_WINDOWS),
-                "interval": 1e-5}
-    return {"base": base, "stop_time": 0.5, "windows": dict(pm.STANDARD_WINDOWS),
-            "interval": 1e-5}
+    consts = pparams.metric_constants(compliant)
+    return {"base": base, "stop_time": consts.windows["arp_long"][1],
+            "windows": dict(consts.windows), "interval": 1e-5, "consts": consts}
 
 
 def candidate(x, prob: dict) -> dict:
@@ -55,22 +53,19 @@ def candidate(x, prob: dict) -> dict:
             "tsrbm_u0": float(x[1]), "tsrbm_u1": float(x[2])}
 
 
-def score(row: dict, refs: dict) -> float:
-    """J of one sweep row (§8): the penalty for a failed run or a missing lash crossing."""
-    import math
-
-    jerk, arp = row.get("jerk_peak_raw"), row.get("arp_rms_long")
-    if row.get("status") != "ok" or jerk is None or arp is None \
-            or not (math.isfinite(jerk) and math.isfinite(arp)):
+def score(row: dict, refs: dict, consts: pparams.MetricConstants | None = None) -> float:
+    """J of one sweep row (§8, §15.7): ``objective.objective`` (κ from the TOML, the lash
+    guard), and the penalty for a failed run."""
+    if row.get("status") != "ok":
         return PENALTY
-    return 0.35 * jerk / refs["jerk_peak_raw"] + 0.65 * arp / refs["arp_rms_long"]
+    return pobjective.objective(row, refs, consts)
 
 
 def objective(x, fmu, prob: dict, refs: dict) -> float:
     """J of one candidate, one run (the serial form of what :class:`Population` maps)."""
     row = sweep.run_case(str(fmu), 0, candidate(x, prob), prob["stop_time"], prob["interval"],
                          prob["windows"])
-    return score(row, refs)
+    return score(row, refs, prob["consts"])
 
 
 class Population:
@@ -89,7 +84,7 @@ class Population:
                              serial=self.client is None,
                              client=self.client, progress=False, windows=self.prob["windows"])
         self.evaluations += len(xs)
-        return [score(r, self.refs) for r in df.to_dict("records")]
+        return [score(r, self.refs, self.prob["consts"]) for r in df.to_dict("records")]
 
 
 def references(fmu, prob: dict) -> dict:
@@ -134,9 +129,10 @@ def optimize(fmu, popsize: int = 4, maxiter: int = 2, seed: int = 1, compliant: 
 
 
 def main(argv=None) -> int:
-    from pgep_demo.paths import DIST_FMU
+    from ..paths import DIST_FMU
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.sweep.de",
+                                 description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default=str(DIST_FMU))
     ap.add_argument("--popsize", type=int, default=4, help="DE popsize (x 3 members)")
     ap.add_argument("--maxiter", type=int, default=2)

@@ -1,21 +1,28 @@
-#!/usr/bin/env python3
-"""Copy the PGEP reference data into the repository (tests/data), trimmed.
+"""Copy the PGEP reference data and the spec into the repository, trimmed: the documented
+way to refresh tests/data, src/data/pgep-*.toml and modelDescription/documentation/*.md.
 
-Usage:
-    python3 scripts/trim_reference_data.py /path/to/shared [--out tests/data] [--gzip]
+Usage (from the repository root):
+    .venv/bin/python -m pgep_py.tools.trim_reference_data /path/to/shared [--out tests/data] [--gzip]
+    PYTHONPATH=scripts python3 -m pgep_py.tools.trim_reference_data ...   # without the venv
 
 `shared` is the folder that holds `reference/` (the independent reference implementation's
-output) and `spec/` (the TOML parameter sets). Only the Python standard library is used, so
-this runs without the project's venv.
+output) and `spec/` (the spec's text and TOML parameter sets). Only the Python standard
+library is used, so this runs without the project's venv.
 
 What it does
 ------------
 * `reference/metrics.json`, `modes.json`, `compliant_metrics.json`, `compliant_modes.json`
-  and `spec/pgep-reference.toml`, `spec/pgep-compliant.toml` are copied byte for byte.
+  are copied byte for byte into `--out` (tests/data);
+* `spec/pgep-reference.toml`, `spec/pgep-compliant.toml` are copied byte for byte into
+  `src/data/` (the one copy: the crate compiles them in, pgep_py.params reads them);
+* `spec/model-spec.md`, `spec/fmu-interface.md` are copied byte for byte into
+  `modelDescription/documentation/` (the texts the code's `§N` references cite; the packer
+  tests/examples/pgep_pack.rs ships them in the FMU's documentation/ folder).
 * The four reference runs are rewritten with a fixed column selection (by header name, in
   the order below); every row is kept (1e-4 s grid) and every value is copied as the
   original text (7 significant digits), so no precision is lost or invented.
-* `SOURCES.sha256` records the SHA-256 of every source file and every written file.
+* `SOURCES.sha256` (in `--out`) records the SHA-256 of every source file and every written
+  file (written files outside `--out` by their path from the repository root).
 
 With `--gzip` the CSVs are written as `.csv.gz`; by default they are plain `.csv`
 (the four files total about 8.8 MB).
@@ -50,10 +57,14 @@ RUNS = {
     "compliant_ecbd_conventional.csv": COMPLIANT_COLUMNS,
     "compliant_ecbd_tsrbm_dt090.csv": COMPLIANT_COLUMNS,
 }
-COPIES = {
-    "reference": ["metrics.json", "modes.json", "compliant_metrics.json", "compliant_modes.json"],
-    "spec": ["pgep-reference.toml", "pgep-compliant.toml"],
-}
+REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", ".."))
+#: (shared sub-folder, file names, destination: None = --out, else a folder of the repository)
+COPIES = [
+    ("reference", ["metrics.json", "modes.json", "compliant_metrics.json", "compliant_modes.json"],
+     None),
+    ("spec", ["pgep-reference.toml", "pgep-compliant.toml"], os.path.join("src", "data")),
+    ("spec", ["model-spec.md", "fmu-interface.md"], os.path.join("modelDescription", "documentation")),
+]
 
 
 def sha256(path: str) -> str:
@@ -89,10 +100,12 @@ def trim_csv(src: str, dst: str, columns: list[str], use_gzip: bool) -> tuple[in
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.tools.trim_reference_data",
+                                 description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("shared", help="path of the shared folder (holds reference/ and spec/)")
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--out", default=os.path.join(here, "..", "tests", "data"))
+    ap.add_argument("--out", default=os.path.join(REPO, "tests", "data"),
+                    help="folder of the reference data (default tests/data)")
     ap.add_argument("--gzip", action="store_true", help="write .csv.gz instead of .csv")
     args = ap.parse_args(argv)
 
@@ -100,14 +113,17 @@ def main(argv: list[str]) -> int:
     os.makedirs(out, exist_ok=True)
     sums: list[str] = []
 
-    for sub, names in COPIES.items():
+    for sub, names, dest in COPIES:
+        folder = out if dest is None else os.path.join(REPO, dest)
+        os.makedirs(folder, exist_ok=True)
         for name in names:
             src = os.path.join(args.shared, sub, name)
-            dst = os.path.join(out, name)
+            dst = os.path.join(folder, name)
             shutil.copyfile(src, dst)
+            label = name if dest is None else f"{dest}/{name}".replace(os.sep, "/")
             sums.append(f"{sha256(src)}  source:{sub}/{name}")
-            sums.append(f"{sha256(dst)}  {name}")
-            print(f"copied   {sub}/{name}")
+            sums.append(f"{sha256(dst)}  {label}")
+            print(f"copied   {sub}/{name} -> {label if dest else os.path.join(args.out, name)}")
 
     for name, cols in RUNS.items():
         src = os.path.join(args.shared, "reference", name)
@@ -123,7 +139,7 @@ def main(argv: list[str]) -> int:
 
     with open(os.path.join(out, "SOURCES.sha256"), "w") as f:
         f.write("# sha256 of the shared/ sources and of the files written here "
-                "(scripts/trim_reference_data.py)\n")
+                "(python -m pgep_py.tools.trim_reference_data)\n")
         f.write("\n".join(sums) + "\n")
     return 0
 

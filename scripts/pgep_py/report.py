@@ -4,25 +4,38 @@ from __future__ import annotations
 
 import csv
 import math
+import tomllib
 from pathlib import Path
 
 from .metrics import reduction_pct
+from .paths import PAPER_TABLE3_TOML
 
-# [W21] Table 3 (simulation results) and Section 3 text (speed fluctuation, Fig. 24)
-PAPER = {
-    "jerk": (10.1, 4.50, 55.4),          # m/s3, "vehicle jerk of EV", Table 3
-    "arp_paper": (5.60, 3.60, 35.7),     # m/s2, RMS a_rp 0.20-0.22 s, Table 3
-    "speed": (2.0, 0.8, 60.0),           # km/h, "fluctuation amplitude of EV speed", text
-}
 
-# row key, label, metric key, unit, paper entry
+def paper_table(path: str | Path = PAPER_TABLE3_TOML) -> dict[str, dict]:
+    """[W21]'s own numbers (src/data/paper-table3.toml, the one copy): table name -> entry
+    with label, metric, unit, conventional, tsrbm, change_pct (negative = better), source."""
+    with open(path, "rb") as f:
+        return tomllib.load(f)
+
+
+def _paper(table: dict) -> dict[str, tuple[float, float, float]]:
+    """entry -> (conventional, TS-RBM, reduction in %), reduction = -change_pct (the table
+    below lists reductions: positive = TS-RBM better)."""
+    return {k: (e["conventional"], e["tsrbm"], -e["change_pct"]) for k, e in table.items()}
+
+
+#: [W21] Table 3 (simulation results) and Section 3 text (speed fluctuation, Fig. 24):
+#: entry of paper-table3.toml -> (conventional, TS-RBM, reduction %)
+PAPER = _paper(paper_table())
+
+# row key, label, metric key, unit, paper entry (a table of paper-table3.toml)
 ROWS = [
     ("jerk_raw", "Peak vehicle jerk, raw (0.20-0.50 s)", "jerk_peak_raw", "m/s3", "jerk"),
     ("jerk_lp10", "Peak vehicle jerk, 10 Hz low-pass (0.20-0.50 s)", "jerk_peak_filt", "m/s3", "jerk"),
-    ("arp_paper", "RMS a_rp, planet mean (0.20-0.22 s)", "arp_rms_paper", "m/s2", "arp_paper"),
+    ("arp_paper", "RMS a_rp, planet mean (0.20-0.22 s)", "arp_rms_paper", "m/s2", "arp_rms"),
     ("arp_long", "RMS a_rp, planet mean (0.20-0.50 s)", "arp_rms_long", "m/s2", None),
     ("arp_planet", "RMS a_rp, per planet (0.20-0.50 s)", "arp_planet_rms_long", "m/s2", None),
-    ("speed", "Speed fluctuation p-p of v - v_ref (0.20-0.50 s)", "speed_fluct_kmh", "km/h", "speed"),
+    ("speed", "Speed fluctuation p-p of v - v_ref (0.20-0.50 s)", "speed_fluct_kmh", "km/h", "speed_fluct"),
 ]
 
 HEADER = ["metric", "unit", "conventional ours", "TS-RBM ours", "reduction ours [%]",
@@ -30,10 +43,12 @@ HEADER = ["metric", "unit", "conventional ours", "TS-RBM ours", "reduction ours 
 
 NOTES = [
     "Reduction = (conventional - TS-RBM) / conventional; negative = TS-RBM worse.",
-    "Paper values: [W21] Table 3 (simulation): vehicle jerk 10.1 -> 4.50 m/s3 (55.4 %), "
-    "a_rp RMS 0.20-0.22 s 5.60 -> 3.60 m/s2 (35.7 %); speed fluctuation 2.0 -> 0.8 km/h (60 %) "
-    "from the text on Fig. 24. The paper gives one 'vehicle jerk' figure without a filter, so it "
-    "is listed against both the raw and the 10 Hz low-pass jerk.",
+    "Paper values (src/data/paper-table3.toml): [W21] Table 3 (simulation): vehicle jerk "
+    "{jerk[0]:g} -> {jerk[1]:g} m/s3 ({jerk[2]:g} %), a_rp RMS 0.20-0.22 s {arp_rms[0]:g} -> "
+    "{arp_rms[1]:g} m/s2 ({arp_rms[2]:g} %); speed fluctuation {speed_fluct[0]:g} -> "
+    "{speed_fluct[1]:g} km/h ({speed_fluct[2]:g} %) from the text on Fig. 24. The paper gives one "
+    "'vehicle jerk' figure without a filter, so it is listed against both the raw and the 10 Hz "
+    "low-pass jerk.".format(**PAPER),
     "The TS-RBM 'reduction' of a_rp in 0.20-0.22 s is a window artefact: the cubic reaches "
     "T_m = 0 only at 0.261 s, so the gears have not crossed the backlash inside the paper's "
     "window (spec section 13); the 0.20-0.50 s rows compare the two fairly.",

@@ -20,14 +20,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-#: windows of pgep-reference.toml (standard scenario)
-STANDARD_WINDOWS = {"jerk": (0.20, 0.50), "arp": (0.20, 0.22), "arp_long": (0.20, 0.50),
-                    "speed": (0.20, 0.50)}
-#: windows of pgep-compliant.toml
-COMPLIANT_WINDOWS = {"jerk": (0.20, 0.70), "arp": (0.20, 0.22), "arp_long": (0.20, 0.70),
-                     "speed": (0.20, 0.70)}
-#: C_kappa of the compliant set (axle) [N], for the slip-corrected speed fluctuation (§16.8)
-C_KAPPA = 1.8e5
+from . import params as _params
+
+#: module attributes read lazily from src/data (PEP 562), so that a Dask worker that has only
+#: this package (no repository) can import it: STANDARD_WINDOWS = the windows of
+#: pgep-reference.toml (standard scenario, §8), COMPLIANT_WINDOWS = those of
+#: pgep-compliant.toml (§15.7)
+_LAZY_WINDOWS = {"STANDARD_WINDOWS": False, "COMPLIANT_WINDOWS": True}
+
+
+def __getattr__(name: str):
+    if name in _LAZY_WINDOWS:
+        return _params.windows(_params.load(_LAZY_WINDOWS[name]))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 #: the metrics that metrics.json -> metrics_from_csv holds for the standard scenario
 CORE_KEYS = ("jerk_peak_raw", "jerk_peak_filt", "arp_rms_paper", "arp_rms_long",
@@ -72,8 +77,10 @@ def lowpass(t, x, fc: float, order: int = 4) -> np.ndarray:
     return sosfiltfilt(sos, np.asarray(x, float))
 
 
-def jerk_lowpass(t, a, fc: float = 10.0) -> np.ndarray:
-    """d/dt of the low-passed acceleration (np.gradient = central differences)."""
+def jerk_lowpass(t, a, fc: float | None = None) -> np.ndarray:
+    """d/dt of the low-passed acceleration (np.gradient = central differences); ``fc``
+    defaults to the parameter set's ``jerk_lowpass_Hz`` (§16.2)."""
+    fc = _params.metric_constants().fc if fc is None else fc
     return np.gradient(lowpass(t, a, fc), np.asarray(t, float))
 
 
@@ -105,10 +112,10 @@ def speed_fluct_kmh(t, v, v_ref, window) -> float:
     return peak_to_peak(t, 3.6 * (np.asarray(v, float) - np.asarray(v_ref, float)), window)
 
 
-def compute_metrics(data, windows=None, t0: float = 0.2, fc: float = 10.0,
-                    backlash: float = 5.68208e-5, r_w: float = 0.289,
-                    i_tot: float = 4.3 * (1 + 111 / 61), n_planets: int | None = None,
-                    t_reg=None) -> dict:
+def compute_metrics(data, windows=None, t0: float | None = None, fc: float | None = None,
+                    backlash: float | None = None, r_w: float | None = None,
+                    i_tot: float | None = None, n_planets: int | None = None,
+                    t_reg=None, consts: _params.MetricConstants | None = None) -> dict:
     """All metrics the columns of ``data`` allow.
 
     Always (standard scenario, keys as in ``metrics.json``): jerk_peak_raw, jerk_peak_filt
@@ -117,8 +124,17 @@ def compute_metrics(data, windows=None, t0: float = 0.2, fc: float = 10.0,
     speed_dev_max_kmh. Compliant-set columns add the §15.4 metrics of compliant_metrics.json.
     ``t_reg`` (the regenerative command on the same grid, e.g. ``physics.regen_torque``) adds
     t_track_s = t_last - t0, t_last = last instant with |T_m - T_reg| > 0.5 N.m (0 if none).
+
+    Every constant not given comes from ``consts`` (default: ``params.metric_constants()``,
+    the reference set of src/data): windows, t0, fc, Δb, r_w, i_tot and C_κ.
     """
-    w = dict(STANDARD_WINDOWS if windows is None else windows)
+    c = consts or _params.metric_constants()
+    w = dict(c.windows if windows is None else windows)
+    t0 = c.t0 if t0 is None else t0
+    fc = c.fc if fc is None else fc
+    backlash = c.backlash if backlash is None else backlash
+    r_w = c.r_w if r_w is None else r_w
+    i_tot = c.i_tot if i_tot is None else i_tot
     t = col(data, "time")
     a = col(data, "a")
     out: dict = {}
@@ -161,7 +177,7 @@ def compute_metrics(data, windows=None, t0: float = 0.2, fc: float = 10.0,
             out[f"speed_fluct_{name}_kmh"] = peak_to_peak(t, dx, w["speed"])
             out[f"speed_dev_max_{name}_kmh"] = peak_abs(t, dx, w["speed"])
             if has(data, "F_x"):
-                slip = np.abs(col(data, "v")) * col(data, "F_x") / C_KAPPA
+                slip = np.abs(col(data, "v")) * col(data, "F_x") / c.c_kappa
                 out[f"speed_fluct_{name}_slipcorr_kmh"] = peak_to_peak(t, 3.6 * (x - v_ref - slip), w["speed"])
     if has(data, "T_m") and has(data, "w_sun"):
         m = window_mask(t, w["speed"])
@@ -187,7 +203,7 @@ def count_planets(data) -> int:
     return n
 
 
-def first_sun_impact(t, delta_s, backlash: float, t0: float = 0.2, near: float = 0.9):
+def first_sun_impact(t, delta_s, backlash: float, t0: float | None = None, near: float = 0.9):
     """(separation time, impact time) of one sun mesh after t0.
 
     Separation: first instant >= t0 where the mesh has left drive-flank contact
@@ -196,6 +212,7 @@ def first_sun_impact(t, delta_s, backlash: float, t0: float = 0.2, near: float =
     sample, a turnaround (local minimum) of delta beyond -near*backlash. None where it does
     not happen.
     """
+    t0 = _params.metric_constants().t0 if t0 is None else t0
     t = np.asarray(t, float)
     d = np.asarray(delta_s, float)
     t_sep = first_time(t, d <= backlash, t0)

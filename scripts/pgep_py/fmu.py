@@ -11,7 +11,7 @@ import numpy as np
 
 from .paths import BUILD_FMU, DIST_FMU, REPO
 
-#: the contract's outputs (shared/spec/fmu-interface.md)
+#: the contract's outputs (modelDescription/documentation/fmu-interface.md)
 CONTRACT_OUTPUTS = ["v", "a", "jerk", "a_rp", "T_m", "T_hyd"]
 #: further outputs the tests and the demo use (beyond the contract)
 EXTRA_OUTPUTS = ["w_sun", "w_carrier", "w_ring", "v_ref", "a_rp_planet_rms"]
@@ -27,7 +27,7 @@ def standard_outputs(n: int = 4, mesh: bool = True) -> list[str]:
 
 #: files whose change means the FMU must be rebuilt
 SOURCE_PATHS = ["src", "build.rs", "Cargo.toml", "Cargo.lock", "modelDescription",
-                "scripts/build-fmu"]
+                "scripts/build-fmu", "tests/examples/pgep_pack.rs"]
 
 
 def newest_source_mtime(repo: Path = REPO) -> float:

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Co-simulation example (fmpy as master): dist/PGEP.fmu coupled at the wheels to an outside
 longitudinal vehicle model and an outside driver, both written here in Python.
 
@@ -15,7 +14,8 @@ Causality (speed in, torque out, the usual power coupling at a mechanical port):
   the body, ``T_hyd_body`` (rear axle; the front brake acts on the hub inside). On the rigid
   paper set the wheel and the body are one DOF: the coupling element is then the output shaft
   (k_w, c_w), ``T_wheel_coupling`` = i0 T_sh and ``T_hyd_body`` is all of T_hyd.
-* Outside (``vehicle_body.Body``, also packaged as an FMU by scripts/build_vehicle_fmu.py): the body inertia ``J_body_coupling`` (read from the FMU,
+* Outside (``cosim.body.Body``, also packaged as an FMU by ``pgep_py.tools.build_vehicle_fmu``):
+  the body inertia ``J_body_coupling`` (read from the FMU,
   angle-equivalent at the wheel: J_v − J_fd − J_h), the driving resistance of spec §6 and the
   hydraulic torque on the body: J_body dω_v/dt = T_wheel − T_res(v) − T_hyd_body, v = r_w ω_v.
 
@@ -28,9 +28,9 @@ Master algorithm (``--scheme``):
 * ``jacobi``: both step in parallel from the values of t_k (speed and acceleration to the FMU,
   torque and its rate to the vehicle).
 
-    scripts/cosim_vehicle.py                         # compliant set, steps 1e-4, 1e-3, 1e-2
-    scripts/cosim_vehicle.py --rigid --steps 1e-5,1e-4,1e-3
-    scripts/cosim_vehicle.py --stability             # largest stable communication step
+    .venv/bin/python -m pgep_py.cosim.vehicle             # compliant set, steps 1e-4, 1e-3, 1e-2
+    .venv/bin/python -m pgep_py.cosim.vehicle --rigid --steps 1e-5,1e-4,1e-3
+    .venv/bin/python -m pgep_py.cosim.vehicle --stability # largest stable communication step
 """
 
 from __future__ import annotations
@@ -39,17 +39,12 @@ import argparse
 import math
 import shutil
 import sys
-from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
-from cosim_driver import Driver  # noqa: E402  (the outside driver: brake-pedal ramp)
-from cosim_driver import errors as driver_errors  # noqa: E402
-from vehicle_body import Body  # noqa: E402  (the outside vehicle body)
+from .body import Body  # the outside vehicle body
+from .driver import Driver  # the outside driver: brake-pedal ramp
+from .driver import errors as driver_errors
 
 OUTPUTS = ["v", "a", "jerk", "T_m", "T_hyd", "T_wheel_coupling", "T_hyd_body", "a_rp", "v_fd"]
 COUPLING = ["T_wheel_coupling", "T_hyd_body"]
@@ -77,7 +72,7 @@ def cosimulate(fmu_path, step: float, stop_time: float = 0.7, compliant: bool = 
     fmu, vr, start, unzip = _open(fmu_path)
     driver = Driver()
     rows = []
-    veh = Body(j_body=1.0)
+    veh = Body.from_params(j_body=1.0)     # placeholder until J_body_coupling is known
     out_vrs = [vr[n] for n in OUTPUTS]
     cpl_vrs = [vr[n] for n in COUPLING]
     try:
@@ -94,11 +89,13 @@ def cosimulate(fmu_path, step: float, stop_time: float = 0.7, compliant: bool = 
             fmu.setBoolean([vr["vehicle_coupling"]], [True])
             fmu.setReal([vr["v_body"]], [v0])
         fmu.exitInitializationMode()
-        veh = Body(j_body=fmu.getReal([vr["J_body_coupling"]])[0],
-                      r_w=float(start["wheel_radius"]), mass=float(start["vehicle_mass"]),
-                      f_r=float(start["rolling_resistance_coeff"]),
-                      c_d=float(start["drag_coefficient"]), area=float(start["frontal_area"]),
-                      v=v0)
+        def value(name):    # the run's FMU parameter: an override, else the FMU's start value
+            return float((params or {}).get(name, start[name]))
+
+        veh = Body(j_body=fmu.getReal([vr["J_body_coupling"]])[0], g=veh.g,
+                   r_w=value("wheel_radius"), mass=value("vehicle_mass"),
+                   f_r=value("rolling_resistance_coeff"), c_d=value("drag_coefficient"),
+                   area=value("frontal_area"), v=v0)
         n = int(round(stop_time / step))
         vals = fmu.getReal(out_vrs)
         a_body = vals[OUTPUTS.index("a")]    # the FMU's quasi-static initial acceleration
@@ -151,7 +148,7 @@ def cosimulate(fmu_path, step: float, stop_time: float = 0.7, compliant: bool = 
 
 def errors(coupled: dict, ref: dict, window=(0.2, 0.7)) -> dict:
     """Relative errors of the outside body's motion (``v_body``, ``a_body``) against the
-    internal-vehicle run at the coupled communication points: ``cosim_driver.errors``."""
+    internal-vehicle run at the coupled communication points: ``driver.errors``."""
     return driver_errors(coupled, ref, window, columns=("v_body", "a_body"))
 
 
@@ -184,9 +181,10 @@ def stability_limit(fmu_path, compliant: bool = True, scheme: str = "gs",
 
 
 def main(argv=None) -> int:
-    from pgep_demo.paths import DIST_FMU
+    from ..paths import DIST_FMU
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.cosim.vehicle",
+                                 description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default=str(DIST_FMU))
     ap.add_argument("--steps", default="1e-4,1e-3,1e-2", help="communication steps [s]")
     ap.add_argument("--stop-time", type=float, default=0.7)

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """A small fixed-step co-simulation master for flat SSP 1.0 systems of FMI 2.0 CS FMUs, on
 fmpy (fmpy.ssp.ssd reads and schema-validates the SSD; fmpy.fmi2 runs the FMUs).
 
@@ -13,7 +12,8 @@ sees v_body = 0 (an 80 → 0 km/h jump of the body speed). This master
 * steps Jacobi (every component from the values of t_k, zero-order hold), like fmpy and most
   SSP tools, or Gauss–Seidel in element order (``gauss_seidel=True``).
 
-    scripts/ssp_master.py dist/PGEP_vehicle.ssp --step 1e-3 --stop-time 0.7
+    .venv/bin/python -m pgep_py.tools.build_ssp      # writes dist/PGEP_driver.ssp, dist/PGEP_vehicle.ssp
+    .venv/bin/python -m pgep_py.cosim.ssp_master dist/PGEP_vehicle.ssp --step 1e-3 --stop-time 0.7
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from .driver import Driver
 
 
 def _typed(fmu, var, value):
@@ -136,16 +138,13 @@ def simulate(ssp_path, stop_time: float, step: float, inputs: dict | None = None
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("ssp")
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.cosim.ssp_master",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("ssp", help="SSP file (e.g. dist/PGEP_vehicle.ssp from pgep_py.tools.build_ssp)")
     ap.add_argument("--step", type=float, default=1e-3)
     ap.add_argument("--stop-time", type=float, default=0.7)
     ap.add_argument("--gauss-seidel", action="store_true")
     a = ap.parse_args(argv)
-    here = Path(__file__).resolve().parent
-    sys.path.insert(0, str(here))
-    from cosim_driver import Driver
-
     d = Driver()
     r = simulate(a.ssp, a.stop_time, a.step, {"brake_pedal": lambda t: d.pedal(t)[0]},
                  a.gauss_seidel)

@@ -1,16 +1,25 @@
 """pythonfmu slave: the outside vehicle body of PGEP.fmu's wheel-side coupling as an FMI 2.0
-Co-Simulation FMU (built by scripts/build_vehicle_fmu.py into dist/PGEPVehicle.fmu).
+Co-Simulation FMU (built by ``python -m pgep_py.tools.build_vehicle_fmu`` into
+dist/PGEPVehicle.fmu).
 
 Inputs T_wheel (← PGEP.T_wheel_coupling) and T_hyd_body (← PGEP.T_hyd_body) [N·m]; output v
-(→ PGEP.v_body) [m/s] and a [m/s²]; the dynamics are vehicle_body.Body (spec §15.2, §6).
+(→ PGEP.v_body) [m/s] and a [m/s²]; the dynamics are ``pgep_py.cosim.body.Body`` (spec §15.2,
+§6), bundled by the builder as the flat module ``body`` next to this file in the FMU's
+resources, with the parameter defaults of the compliant set (src/data) in
+``body_defaults.json`` (written by the builder; nothing is retyped here).
 The torques are held over a communication step (a master's zero-order hold); a is reported
 at the step end under the torques of the step. Needs a Python host (fmpy, OMSimulator's
 Python API): pythonfmu FMUs run in the importing process's interpreter.
 """
 
+import json
+from pathlib import Path
+
+from body import Body  # the bundled copy of pgep_py/cosim/body.py (FMU resources)
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
-from vehicle_body import Body
+#: the defaults file the builder bundles (keys: J_body, r_w, mass, f_r, c_d, area, g, v0)
+DEFAULTS = "body_defaults.json"
 
 
 class PGEPVehicle(Fmi2Slave):
@@ -22,13 +31,15 @@ class PGEPVehicle(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.J_body = 121.7624312     # kg.m2, = PGEP.J_body_coupling (compliant set)
-        self.r_w = 0.289             # m
-        self.mass = 1430.0           # kg
-        self.f_r = 0.0165
-        self.c_d = 0.30
-        self.area = 1.56             # m2
-        self.v0 = 80 / 3.6           # m/s
+        d = json.loads((Path(self.resources) / DEFAULTS).read_text())
+        self.J_body = d["J_body"]    # kg.m2, = PGEP.J_body_coupling (compliant set)
+        self.r_w = d["r_w"]          # m
+        self.mass = d["mass"]        # kg
+        self.f_r = d["f_r"]
+        self.c_d = d["c_d"]
+        self.area = d["area"]        # m2
+        self.g = d["g"]              # m/s2 (not an FMU variable)
+        self.v0 = d["v0"]            # m/s
         self.T_wheel = 0.0
         self.T_hyd_body = 0.0
         self.v = self.v0
@@ -56,7 +67,7 @@ class PGEPVehicle(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._body = Body(j_body=self.J_body, r_w=self.r_w, mass=self.mass, f_r=self.f_r,
-                          c_d=self.c_d, area=self.area, v=self.v0)
+                          c_d=self.c_d, area=self.area, g=self.g, v=self.v0)
         self.v = self.v0
         self.a = self._body.accel(self.v, self.T_wheel, self.T_hyd_body)
 

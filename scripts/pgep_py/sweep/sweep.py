@@ -1,13 +1,13 @@
-#!/usr/bin/env python3
 """Parameter sweeps of dist/PGEP.fmu: a grid or a random sample over any FMU parameters, every
-metric of ``pgep_demo.metrics.compute_metrics`` in one table (CSV and Parquet).
+metric of ``pgep_py.metrics.compute_metrics`` in one table (CSV and Parquet).
 
 Execution (the same task function in all three modes):
 
 * default: a ``dask.distributed.LocalCluster`` on this machine (``--workers``, default 2,
   one thread each, loopback only, no dashboard), started and stopped by the script;
 * ``--scheduler ADDRESS`` (e.g. ``tcp://10.0.0.5:8786``): an existing Dask cluster; the FMU is
-  shipped to the workers as bytes (scattered once), so they need only this script's Python
+  shipped to the workers as bytes (scattered once), the package as a zip and each case's metric
+  constants (``params.metric_constants``) with the task, so they need only the Python
   dependencies, not the repository or a shared file system;
 * ``--serial``: a plain loop in this process, no Dask.
 
@@ -18,9 +18,9 @@ in which workers finish.
 
 Examples::
 
-    scripts/sweep.py --grid backlash_sun=3e-5,5.682e-5,1e-4 --grid mesh_stiffness_scale=0,1 \\
-        --grid shaper=0,1 --grid v0=11.1,22.2 --out results/sweep
-    scripts/sweep.py --random 200 --range backlash_sun=2e-5:1.2e-4 --range tsrbm_dt=0.03:0.2 \\
+    .venv/bin/python -m pgep_py.sweep.sweep --grid backlash_sun=3e-5,5.682e-5,1e-4 \\
+        --grid mesh_stiffness_scale=0,1 --grid shaper=0,1 --grid v0=11.1,22.2 --out results/sweep
+    .venv/bin/python -m pgep_py.sweep.sweep --random 200 --range backlash_sun=2e-5:1.2e-4 --range tsrbm_dt=0.03:0.2 \\
         --set shaper=1 --seed 1 --scheduler tcp://scheduler:8786 --out results/mc
 """
 
@@ -35,9 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
+from .. import params as pparams
+from ..paths import PACKAGE
 
 #: Integer parameters of the FMU (values are passed to fmpy as int)
 INTEGER_PARAMS = {"N", "distribution", "shaper", "tsrbm_form", "mesh_harmonics"}
@@ -92,17 +91,25 @@ def _fmu_file(fmu) -> str:
     return str(path)
 
 
+def case_constants(params: dict) -> pparams.MetricConstants:
+    """The metric constants of one case: the FMU's defaults (the reference set of src/data)
+    with the case's FMU parameters applied (Δb from backlash_sun, r_w, C_κ, t0, ...)."""
+    return pparams.metric_constants(False, fmu_params=params)
+
+
 def run_case(fmu, case: int, params: dict, stop_time: float, interval: float,
-             windows: dict | None = None) -> dict:
+             windows: dict | None = None, consts: pparams.MetricConstants | None = None) -> dict:
     """One simulation and its metrics: a flat row (case, parameters, status, error, wall_s,
     metrics). ``windows``: metric windows (default the standard scenario's, clipped to
-    ``stop_time``). Never raises: a failure is a row with status "error"."""
+    ``stop_time``); ``consts``: the case's metric constants (default :func:`case_constants`,
+    which reads src/data: a remote worker gets them from the client). Never raises: a failure
+    is a row with status "error"."""
     t_start = time.perf_counter()
     row = {"case": case, **params, "status": "ok", "error": ""}
     messages: list[str] = []
     try:
-        from pgep_demo import fmu as pfmu
-        from pgep_demo import metrics as pmetrics
+        from .. import fmu as pfmu
+        from .. import metrics as pmetrics
 
         from fmpy import simulate_fmu
 
@@ -127,11 +134,10 @@ def run_case(fmu, case: int, params: dict, stop_time: float, interval: float,
             if messages:
                 raise RuntimeError("; ".join(messages)) from e
             raise
+        consts = consts or case_constants(params)
         windows = {k: (lo, min(hi, stop_time))
-                   for k, (lo, hi) in (windows or pmetrics.STANDARD_WINDOWS).items()}
-        m = pmetrics.compute_metrics(res, windows=windows, t0=float(params.get("t0", 0.2)),
-                                     backlash=float(params.get("backlash_sun", 5.68208e-5)),
-                                     n_planets=n)
+                   for k, (lo, hi) in (windows or consts.windows).items()}
+        m = pmetrics.compute_metrics(res, windows=windows, n_planets=n, consts=consts)
         for k, v in m.items():
             row[k] = float("nan") if v is None else float(v)
     except Exception as e:  # noqa: BLE001 (every failure becomes a row)
@@ -163,7 +169,8 @@ def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
     if serial:
         with _bar(len(cases), progress) as bar:
             for i, p in enumerate(cases):
-                rows.append(run_case(str(fmu_path), i, p, stop_time, interval, windows))
+                rows.append(run_case(str(fmu_path), i, p, stop_time, interval, windows,
+                                     case_constants(p)))
                 bar.update(1)
     else:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -176,15 +183,15 @@ def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
         elif own:
             client = Client(scheduler)
         try:
-            # the workers import pgep_demo from the scripts dir: ship it with the task when
-            # the scheduler is remote (a LocalCluster inherits sys.path through the environment)
+            # the workers import pgep_py: ship it when the scheduler is remote (a LocalCluster
+            # runs this venv's interpreter, which finds scripts/ through the .pth file)
             if scheduler is not None:
-                client.upload_file(str(_zip_pgep_demo()))
+                client.upload_file(str(_zip_package()))
                 fmu = client.scatter(Path(fmu_path).read_bytes(), broadcast=True)
             else:
                 fmu = str(Path(fmu_path).resolve())
             futures = [client.submit(run_case, fmu, i, p, stop_time, interval, windows,
-                                     pure=False)
+                                     case_constants(p), pure=False)
                        for i, p in enumerate(cases)]
             with _bar(len(cases), progress) as bar:
                 for fut in as_completed(futures):
@@ -199,12 +206,13 @@ def run_sweep(cases: list[dict], fmu_path: str | Path, stop_time: float = 0.6,
     return df
 
 
-def _zip_pgep_demo() -> Path:
+def _zip_package() -> Path:
+    """pgep_py (every .py file, subpackages included) as a zip for ``client.upload_file``."""
     import zipfile
-    out = Path(tempfile.gettempdir()) / "pgep_demo.zip"
+    out = Path(tempfile.gettempdir()) / "pgep_py.zip"
     with zipfile.ZipFile(out, "w") as z:
-        for f in sorted((HERE / "pgep_demo").glob("*.py")):
-            z.write(f, f"pgep_demo/{f.name}")
+        for f in sorted(PACKAGE.rglob("*.py")):
+            z.write(f, f"pgep_py/{f.relative_to(PACKAGE).as_posix()}")
     return out
 
 
@@ -229,9 +237,10 @@ def _kv(items, conv):
 
 
 def main(argv=None) -> int:
-    from pgep_demo.paths import DIST_FMU
+    from ..paths import DIST_FMU
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.sweep.sweep",
+                                 description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fmu", default=str(DIST_FMU), help="FMU file (default dist/PGEP.fmu)")
     ap.add_argument("--grid", action="append", metavar="NAME=V1,V2,...",

@@ -1,12 +1,15 @@
-"""scripts/demo.py: the paper's Table 3 and figures, computed THROUGH dist/PGEP.fmu with fmpy.
+"""pgep_py.demo: the paper's Table 3 and figures, computed THROUGH dist/PGEP.fmu with fmpy.
+
+Run ``scripts/demo`` (sets up .venv and builds the FMU first) or, from the repository root,
+``.venv/bin/python -m pgep_py.demo --help``.
 
 Runs (all 0 ... 0.6 s, Ec-BD unless stated):
   1. standard scenario, shaper 0 (Conventional-RBM) and shaper 1 (TS-RBM cubic, tsrbm_dt 0.09)
      -> metrics, Table 3 layout (stdout, out/comparison.csv, out/comparison.md),
         figures 21 (motor torque), 24 (speed), 25 (jerk), 26 (a_rp envelope);
   2. distributions 1/2/3 with Conventional-RBM -> figure 13-17 (T_m, T_hyd, speed, jerk);
-  3. backlash sweep backlash_sun = backlash_ring in {0.5, 1, 1.5, 2} x 5.682e-5 m, both
-     shapers -> figures 18-20, out/backlash_sweep.csv.
+  3. backlash sweep backlash_sun = backlash_ring in {0.5, 1, 1.5, 2} x the nominal half
+     backlash (5.682e-5 m, src/data), both shapers -> figures 18-20, out/backlash_sweep.csv.
 
 Output grid: by default 1e-5 s, the grid the spec defines the metrics on (§16.1), compared
 with metrics.json -> metrics_dt1e5; with --output-interval 1e-4 the metrics follow the
@@ -25,15 +28,19 @@ from pathlib import Path
 from . import data as pdata
 from . import fmu as pfmu
 from . import metrics as M
+from . import params as pparams
 from . import plots, report
-from .paths import DIST_FMU, OUT_DIR
+from .paths import DIST_FMU, OUT_DIR, RESULTS_DIR
 
-BACKLASH_NOMINAL = 5.682e-5
+#: the nominal half backlash Δb of the reference set [m] (§3)
+BACKLASH_NOMINAL = pparams.metric_constants().backlash
 BACKLASH_FACTORS = (0.5, 1.0, 1.5, 2.0)
-SHAPERS = {"conventional": {"shaper": 0}, "tsrbm": {"shaper": 1, "tsrbm_dt": 0.09}}
+#: the two shapers of Table 3; TS-RBM with the reference set's Δt (ts_delta_t_s = 0.09 s)
+SHAPERS = {"conventional": {"shaper": 0},
+           "tsrbm": {"shaper": 1, "tsrbm_dt": pparams.load(False)["ts_delta_t_s"]}}
 # the GA optimum of the TS-RBM cubic on this (paper) parameter set, found by
 # `pgep optimize --shaper tsrbm` (spec §8 objective, fixed windows); the FMU takes it by name
-GA_RESULT = Path(__file__).resolve().parent.parent / "results" / "ga_paper_tsrbm.json"
+GA_RESULT = RESULTS_DIR / "ga_paper_tsrbm.json"
 
 
 def ga_shaper() -> dict | None:
@@ -43,7 +50,7 @@ def ga_shaper() -> dict | None:
 
 
 def parse_args(argv):
-    ap = argparse.ArgumentParser(prog="scripts/demo", description=__doc__,
+    ap = argparse.ArgumentParser(prog="scripts/demo (= python -m pgep_py.demo)", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fmu", default=str(DIST_FMU), help="FMU to run (default dist/PGEP.fmu)")
     ap.add_argument("--out", default=str(OUT_DIR), help="output folder (default out/)")
@@ -172,3 +179,7 @@ def main(argv=None) -> int:
             + ([] if args.no_sweeps else [out / "backlash_sweep.csv"]):
         print(f"  {p}")
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

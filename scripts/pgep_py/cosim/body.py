@@ -1,6 +1,8 @@
 """The outside longitudinal vehicle body of the wheel-side coupling (``vehicle_coupling``),
-pure Python (``math`` only) so that it runs in scripts/cosim_vehicle.py and inside the
-pythonfmu FMU of scripts/vehicle_fmu/PGEPVehicle.py alike.
+pure Python (``math`` only, no package imports) so that it runs in ``pgep_py.cosim.vehicle``
+and, bundled as a flat module, inside the pythonfmu FMU of ``cosim/vehicle_fmu/PGEPVehicle.py``
+alike. Its parameters have no defaults here: :meth:`Body.from_params` (and the FMU builder)
+take them from src/data (``pgep_py.params.body_defaults``).
 
 Angle-equivalent at the wheel (spec §15.2 body equation, §6 resistance):
 
@@ -23,14 +25,21 @@ class Body:
     communication step, on torques linear in time over the step."""
 
     j_body: float            # kg·m², angle-equivalent at the wheel
-    r_w: float = 0.289       # m
-    mass: float = 1430.0     # kg (resistance only: the inertia is j_body)
-    f_r: float = 0.0165
-    c_d: float = 0.30
-    area: float = 1.56       # m²
-    g: float = 9.81          # m/s²
+    r_w: float               # m
+    mass: float              # kg (resistance only: the inertia is j_body)
+    f_r: float               # rolling resistance coefficient
+    c_d: float               # drag coefficient
+    area: float              # frontal area, m²
+    g: float                 # m/s²
+    v: float                 # m/s, state
     substeps: int = 4
-    v: float = 80 / 3.6      # m/s, state
+
+    @classmethod
+    def from_params(cls, j_body: float, compliant: bool = True, **overrides) -> "Body":
+        """A body with the parameter set's values (src/data TOML; ``overrides`` by field)."""
+        from ..params import body_defaults   # only here: the FMU copy imports nothing
+
+        return cls(j_body=j_body, **{**body_defaults(compliant), **overrides})
 
     def resistance(self, v: float) -> float:
         """T_res at the wheel [N·m] (spec §6, v in km/h in the aerodynamic term)."""

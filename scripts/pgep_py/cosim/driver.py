@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Co-simulation example (fmpy as master): dist/PGEP.fmu driven by an outside driver model.
 
 The driver (written here in Python) presses the brake pedal: a ramp from 0 at ``t0`` to
@@ -11,8 +10,8 @@ Optionally (``--controller``) an outside motor controller sends ``T_m_cmd`` with
 ``shaper = 5`` (external): T_md before t0, then the FMU's own regenerative command ``T_reg`` of
 the last communication point (a one-step-delayed feedback loop: the conventional RBM).
 
-    scripts/cosim_driver.py --step 1e-3            # coupled run, compare with the internal run
-    scripts/cosim_driver.py --steps 1e-4,1e-3,1e-2 # error growth with the communication step
+    .venv/bin/python -m pgep_py.cosim.driver --steps 1e-3            # coupled run vs the internal run
+    .venv/bin/python -m pgep_py.cosim.driver --steps 1e-4,1e-3,1e-2  # error growth with the step
 """
 
 from __future__ import annotations
@@ -20,22 +19,24 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
-from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
+from .. import metrics as pm
+from .. import params as pparams
 
 OUTPUTS = ["v", "a", "jerk", "T_m", "T_hyd", "T_reg", "z"]
 
 
 class Driver:
-    """Outside driver: brake-pedal ramp 0 -> pedal_final over [t0, t0 + ramp] (value, rate)."""
+    """Outside driver: brake-pedal ramp 0 -> pedal_final over [t0, t0 + ramp] (value, rate).
+    Defaults: the reference set's transition_time_s, pedal_ramp_s, pedal_final (§7)."""
 
-    def __init__(self, t0=0.2, ramp=0.3, pedal_final=0.3):
-        self.t0, self.ramp, self.final = t0, ramp, pedal_final
+    def __init__(self, t0=None, ramp=None, pedal_final=None):
+        p = pparams.load(False)
+        self.t0 = p["transition_time_s"] if t0 is None else t0
+        self.ramp = p["pedal_ramp_s"] if ramp is None else ramp
+        self.final = p["pedal_final"] if pedal_final is None else pedal_final
 
     def pedal(self, t: float) -> tuple[float, float]:
         eps = 1e-12
@@ -47,9 +48,11 @@ class Driver:
 
 
 def cosimulate(fmu_path, step: float, stop_time: float = 0.6, derivatives: bool = True,
-               controller: bool = False, outside: bool = True, t_md: float = 50.0) -> dict:
+               controller: bool = False, outside: bool = True, t_md: float | None = None) -> dict:
     """Runs the FMU with fixed communication steps; returns {name: array} incl. ``time``.
-    ``outside=False`` runs the FMU's internal scenario with the same steps (the reference)."""
+    ``outside=False`` runs the FMU's internal scenario with the same steps (the reference).
+    ``t_md``: the outside controller's MD torque (default the set's md_motor_torque_Nm)."""
+    t_md = pparams.load(False)["md_motor_torque_Nm"] if t_md is None else t_md
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -100,8 +103,6 @@ def errors(coupled: dict, ref: dict, window=(0.2, 0.5), columns=("v", "a")) -> d
     the comparison shows the coupling error, not the output sampling): max |dv| / max |v|,
     max |da| / max |a|, and the 10 Hz low-pass jerk peak in `window` (NaN when the step cannot
     resolve 10 Hz). ``columns``: the names of v and a in both records."""
-    from pgep_demo import metrics as pm
-
     t = coupled["time"]
     idx = np.searchsorted(ref["time"], t - 1e-9)
     if not np.allclose(ref["time"][idx], t, atol=1e-9):
@@ -132,9 +133,10 @@ def error_table(run, reference: dict, steps, flags=(True, False), errors_fn=None
 
 
 def main(argv=None) -> int:
-    from pgep_demo.paths import DIST_FMU
+    from ..paths import DIST_FMU
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m pgep_py.cosim.driver",
+                                 description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default=str(DIST_FMU))
     ap.add_argument("--steps", default="1e-4,1e-3,1e-2", help="communication steps [s]")
     ap.add_argument("--stop-time", type=float, default=0.6)
