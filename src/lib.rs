@@ -3,6 +3,8 @@
 //! A safe-Rust library of the corrected PGEP model of `model-spec.md` (seed: Wang et al.,
 //! MSSP 2021) and, in [`fmi2`], an FMI 2.0 Co-Simulation C ABI around it.
 //!
+//! Every `§N` reference in this crate cites `modelDescription/documentation/model-spec.md`.
+//!
 //! Data flows one way: [`params::Params`] → derived constants ([`model::gear::GearSet`],
 //! [`shaper::Shaper`], [`model::Model`], all immutable once built) → [`sim::Simulation`]
 //! (state, solver workspace and the runtime state [`model::RunState`]: outside inputs and the
