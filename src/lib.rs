@@ -13,7 +13,7 @@
 #![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
-pub mod compare;
+pub mod app;
 pub mod fmi2;
 pub mod gear;
 pub mod inputs;

@@ -286,9 +286,9 @@ fn guard_rejects_a_late_lash_crossing() {
 /// `rate_limit`, `lash_*`, `zv_*` and `hydraulic_fill*` parameters).
 #[test]
 fn fmu_reproduces_an_optimised_result_by_name() {
+    use pgep::app::optimum_report::fmu_parameters;
     use pgep::fmi2::vars::{VarType, VARIABLES};
     use pgep::fmi2::{Instance, NoLog, Status, GUID};
-    use pgep::optimize::report::fmu_parameters;
     let mut p = Params::compliant();
     p.shaper = ShaperKind::TwoStage;
     p.lash_hold_torque_Nm = -1.5;
@@ -373,9 +373,9 @@ fn fmu_reproduces_an_optimised_result_by_name() {
 /// Conventional and reference-cubic rows match spec §15.8 (3 %).
 #[test]
 fn compare_quick_writes_tables_and_data() {
-    use pgep::compare::{run_report, CompareArgs};
+    use pgep::app::compare::{run_report, CompareOptions};
     let dir = std::env::temp_dir().join(format!("pgep_compare_quick_{}", std::process::id()));
-    let args = CompareArgs {
+    let args = CompareOptions {
         out_dir: dir.clone(),
         quick: true,
         rtol: None,

@@ -14,7 +14,6 @@
 
 pub mod ga;
 pub mod nsga2;
-pub mod report;
 pub mod shaper_problem;
 
 use std::sync::atomic::{AtomicUsize, Ordering};

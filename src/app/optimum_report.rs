@@ -1,14 +1,17 @@
 //! Optimisation runs with their reports (JSON): the GA optimum of a shaper with the paper's
 //! c1..c4 and Δt for a cubic, every metric at the screening and at the final tolerance, the
 //! FMU parameter values that reproduce it, the convergence history; and the NSGA-II front.
+//! (Was `optimize/report.rs`: naming the FMU variables of an optimum reads [`crate::fmi2::vars`],
+//! which an application may do and the optimiser core should not.)
 
-use super::ga::{self, GaSettings, GenerationRecord};
-use super::nsga2::{self, Nsga2Settings};
-use super::shaper_problem::{full_run, Objectives, ShaperProblem, Var};
-use super::Problem;
+use super::table::{Cell, Table};
 use crate::fmi2::vars::{Access, Value, VARIABLES};
 use crate::metrics::{self, Metrics};
 use crate::model::Model;
+use crate::optimize::ga::{self, GaSettings, GenerationRecord};
+use crate::optimize::nsga2::{self, Nsga2Settings};
+use crate::optimize::shaper_problem::{full_run, Objectives, ShaperProblem, Var};
+use crate::optimize::Problem;
 use crate::params::{CubicForm, Params, ShaperKind};
 use crate::sim::SimError;
 use serde::{Deserialize, Serialize};
@@ -403,4 +406,96 @@ pub fn pareto_shaper<F: FnMut(usize, usize)>(
         evaluations: res.evaluations,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+impl OptimumReport {
+    /// The optimum as text lines: the decision values, the cubic's coefficients, the screening
+    /// and final evaluations with their changes against Conventional, and the keys the FMU lacks.
+    pub fn summary(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(s, "optimum ({}):", self.shaper);
+        for (k, v) in &self.variables {
+            let _ = writeln!(s, "  {k:<32} {v:.6}");
+        }
+        if let Some(c) = &self.cubic {
+            let _ = writeln!(
+                s,
+                "  cubic: c1 = {:.6e} N·m/s³, c2 = {:.6e} N·m/s², c3 = {:.6e} N·m/s, c4 = {:.4} N·m, Δt = {:.5} s",
+                c.c1, c.c2, c.c3, c.c4, c.delta_t_s
+            );
+        }
+        for (name, e) in [("screening", &self.screening), ("final", &self.final_run)] {
+            let _ = writeln!(
+                s,
+                "  {name:<9} rtol {:.0e}: J = {:.4}; jerk raw {:.3} ({:+.1} %), LP10 {:.3} ({:+.1} %), LP2 {:.3} ({:+.1} %); a_rp long {:.3} ({:+.1} %); E_regen {:.3} kJ ({:+.1} %); t_lash {:.4} s; t_track {:.4} s",
+                e.rtol,
+                e.objective,
+                e.metrics.jerk_peak_raw,
+                e.changes.jerk_raw_pct,
+                e.metrics.jerk_peak_filt,
+                e.changes.jerk_lp10_pct,
+                e.metrics.jerk_peak_lp2,
+                e.changes.jerk_lp2_pct,
+                e.metrics.arp_rms_long,
+                e.changes.arp_long_pct,
+                e.metrics.e_regen_kj,
+                e.changes.e_regen_pct,
+                e.metrics.t_lash,
+                e.metrics.t_track
+            );
+        }
+        if !self.keys_not_in_fmu.is_empty() {
+            let _ = writeln!(
+                s,
+                "  note: keys without an FMU variable yet: {}",
+                self.keys_not_in_fmu.join(", ")
+            );
+        }
+        s
+    }
+}
+
+impl ParetoReport {
+    /// The front as a table: the decision values, the four objectives, J and the main metrics
+    /// (CSV with fixed decimals, as `pgep optimize --pareto --front-csv` writes it).
+    pub fn front_table(&self) -> Table {
+        let mut names: Vec<&str> = self.space.iter().map(|v| v.key.as_str()).collect();
+        names.extend([
+            "jerk_ratio",
+            "arp_ratio",
+            "e_lost_kJ",
+            "t_track_s",
+            "objective",
+            "jerk_raw",
+            "jerk_lp10",
+            "arp_rms_long",
+            "e_regen_kJ",
+            "t_lash_s",
+        ]);
+        let mut t = Table::with_headers(&names);
+        for f in &self.front {
+            let mut cells: Vec<Cell> = self
+                .space
+                .iter()
+                .map(|v| Cell::fixed(format!("{:.6}", f.variables[&v.key])))
+                .collect();
+            for (x, d) in [
+                (f.jerk_ratio, 4),
+                (f.arp_ratio, 4),
+                (f.e_lost_kj, 4),
+                (f.t_track_s, 4),
+                (f.objective, 4),
+                (f.metrics.jerk_peak_raw, 3),
+                (f.metrics.jerk_peak_filt, 3),
+                (f.metrics.arp_rms_long, 3),
+                (f.metrics.e_regen_kj, 4),
+                (f.metrics.t_lash, 5),
+            ] {
+                cells.push(Cell::fixed(format!("{x:.d$}")));
+            }
+            t.row(cells);
+        }
+        t
+    }
 }

@@ -1,0 +1,193 @@
+//! `pgep optimize`: the GA search of a shaper's parameters (spec §8, §15.7), or NSGA-II with
+//! `--pareto`; the runs and reports are [`pgep::app::optimum_report`]'s.
+
+use crate::progress::Progress;
+use crate::{ParamArgs, ShaperArg};
+use pgep::app::optimum_report::{self, OptimizeOptions};
+use pgep::app::{write_file, AppError};
+use pgep::optimize::{
+    self,
+    ga::GaSettings,
+    nsga2::Nsga2Settings,
+    shaper_problem::{default_space, Var},
+};
+use pgep::params::Params;
+use std::path::PathBuf;
+
+/// Arguments of `pgep optimize`.
+#[derive(clap::Args)]
+pub struct OptimizeArgs {
+    #[command(flatten)]
+    p: ParamArgs,
+    /// Shaper whose parameter box is searched.
+    #[arg(long, value_enum, default_value = "tsrbm")]
+    shaper: ShaperArg,
+    /// Decision variable KEY=LO:HI (repeatable; replaces the shaper's default box).
+    #[arg(long = "var", value_name = "KEY=LO:HI")]
+    vars: Vec<String>,
+    /// Population size.
+    #[arg(long, default_value_t = 50)]
+    pop: usize,
+    /// Generations.
+    #[arg(long, default_value_t = 60)]
+    gens: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: available parallelism).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Screening tolerance of the candidate runs.
+    #[arg(long, default_value_t = 1e-7)]
+    rtol_screen: f64,
+    /// Tolerance of the final re-run of the optimum (from t = 0).
+    #[arg(long, default_value_t = 1e-9)]
+    rtol_final: f64,
+    /// Hydraulic fill of the shaped torque (sets hydraulic_fill = true).
+    #[arg(long)]
+    hydraulic_fill: bool,
+    /// Constraint: E_regen >= FRAC x the conventional run's.
+    #[arg(long)]
+    min_energy_frac: Option<f64>,
+    /// Constraint: the motor stops driving (T_m <= 0) within this time after t0 [s]; 0 = off.
+    #[arg(long, default_value_t = 0.20)]
+    max_drive_after_t0: f64,
+    /// Initial point(s) "v1,v2,..." placed in the first population.
+    #[arg(long = "init", value_name = "V1,V2,..")]
+    init: Vec<String>,
+    /// Multi-objective NSGA-II over jerk, a_rp, regenerated energy lost and t_track.
+    #[arg(long)]
+    pareto: bool,
+    /// Output JSON file.
+    #[arg(long, default_value = "optimum.json")]
+    out: PathBuf,
+    /// With --pareto: also write the front as CSV here.
+    #[arg(long)]
+    front_csv: Option<PathBuf>,
+}
+
+/// Runs `pgep optimize`: writes the JSON report (and the front CSV) and prints a summary.
+pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
+    let mut params = a.p.load().map_err(AppError::Usage)?;
+    params.shaper = a.shaper.kind();
+    if a.hydraulic_fill {
+        params.hydraulic_fill = true;
+    }
+    params.validate()?;
+    let space = if a.vars.is_empty() {
+        default_space(params.shaper)
+    } else {
+        a.vars
+            .iter()
+            .map(|v| parse_var(v))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    if space.is_empty() {
+        return Err(AppError::Usage(format!(
+            "shaper {} has no parameters to optimise",
+            params.shaper.name()
+        )));
+    }
+    let jobs = a.jobs.unwrap_or_else(optimize::default_jobs);
+    let initial = a
+        .init
+        .iter()
+        .map(|s| {
+            s.split(',')
+                .map(|x| {
+                    x.trim()
+                        .parse::<f64>()
+                        .map_err(|e| AppError::Usage(format!("--init {s}: {e}")))
+                })
+                .collect()
+        })
+        .collect::<Result<Vec<Vec<f64>>, AppError>>()?;
+    let out = &a.out;
+    if a.pareto {
+        let s = Nsga2Settings {
+            population: a.pop,
+            generations: a.gens,
+            seed: a.seed,
+            jobs,
+            ..Default::default()
+        };
+        let mut bar = Progress::new(a.gens + 1, "NSGA-II");
+        let rep = optimum_report::pareto_shaper(&params, space, &s, a.rtol_screen, |g, n| {
+            bar.set(g + 1, &format!("{n} evaluations"))
+        })?;
+        bar.finish();
+        write_file(out, &serde_json::to_string_pretty(&rep)?)?;
+        println!(
+            "NSGA-II: {} evaluations in {:.1} s ({:.2} evaluations/s); front of {} points -> {}",
+            rep.evaluations,
+            rep.wall_s,
+            rep.evaluations as f64 / rep.wall_s,
+            rep.front.len(),
+            out.display()
+        );
+        let csv = rep.front_table().csv();
+        print!("{csv}");
+        if let Some(path) = &a.front_csv {
+            write_file(path, &csv)?;
+        }
+        return Ok(());
+    }
+    let o = OptimizeOptions {
+        ga: GaSettings {
+            population: a.pop,
+            generations: a.gens,
+            seed: a.seed,
+            jobs,
+            ..Default::default()
+        },
+        rtol_screen: a.rtol_screen,
+        rtol_final: a.rtol_final,
+        min_energy_frac: a.min_energy_frac,
+        initial,
+        max_drive_after_t0: (a.max_drive_after_t0 > 0.0).then_some(a.max_drive_after_t0),
+    };
+    let mut bar = Progress::new(a.gens + 1, "GA");
+    let rep = optimum_report::optimize_shaper(&params, space, &o, |r| {
+        bar.set(
+            r.generation + 1,
+            &format!("best J {:.4} ({} evaluations)", r.best_f, r.evaluations),
+        )
+    })?;
+    bar.finish();
+    write_file(out, &serde_json::to_string_pretty(&rep)?)?;
+    println!(
+        "GA ({} x {}): {} evaluations in {:.1} s wall ({:.2} evaluations/s, {jobs} threads) -> {}",
+        a.pop,
+        a.gens,
+        rep.evaluations,
+        rep.wall_s,
+        rep.evals_per_s,
+        out.display()
+    );
+    print!("{}", rep.summary());
+    Ok(())
+}
+
+/// Parses a decision variable `KEY=LO:HI` (a known parameter key, finite LO < HI).
+fn parse_var(s: &str) -> Result<Var, AppError> {
+    let bad = |why: String| AppError::Usage(format!("--var {s}: {why}"));
+    let (k, r) = s
+        .split_once('=')
+        .ok_or_else(|| bad("expected KEY=LO:HI".into()))?;
+    let (lo, hi) = r
+        .split_once(':')
+        .ok_or_else(|| bad("expected KEY=LO:HI".into()))?;
+    let lo: f64 = lo.trim().parse().map_err(|e| bad(format!("{e}")))?;
+    let hi: f64 = hi.trim().parse().map_err(|e| bad(format!("{e}")))?;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(bad("need finite LO < HI".into()));
+    }
+    if !Params::keys().iter().any(|x| x == k.trim()) {
+        return Err(bad("unknown parameter key".into()));
+    }
+    Ok(Var {
+        key: k.trim().to_string(),
+        lo,
+        hi,
+    })
+}
