@@ -6,6 +6,8 @@
 //! Data flows one way: [`params::Params`] → derived constants ([`gear::GearSet`],
 //! [`model::Model`]) → [`sim::Simulation`] (state + solver workspace) → samples →
 //! [`metrics`]. The FMU, the CLI and the optimiser all use the same [`sim::Simulation`].
+//! Applications over the library (the paper's comparison, the optimiser reports, the table and
+//! trajectory writers) sit in [`app`]; the `pgep` binary only adds the command line.
 //!
 //! Unsafe code is denied crate-wide and allowed only in the FMI ABI modules
 //! [`fmi2::boundary`] and [`fmi2::exports`]: the physics, solver, shapers and optimiser are
