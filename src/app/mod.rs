@@ -68,6 +68,14 @@ pub enum AppError {
         /// The conversion error.
         source: serde_json::Error,
     },
+    /// An FMI call on an instance failed (the FMU packer's reference run).
+    #[error("{call} returned {status}")]
+    Fmi {
+        /// The FMI function.
+        call: String,
+        /// The status it returned.
+        status: String,
+    },
     /// A malformed command-line argument or option value (the message names it).
     #[error("{0}")]
     Usage(String),

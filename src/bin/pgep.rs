@@ -7,6 +7,8 @@
 mod compare_args;
 #[path = "pgep/optimize.rs"]
 mod optimize;
+#[path = "pgep/pack.rs"]
+mod pack;
 #[path = "pgep/progress.rs"]
 mod progress;
 
@@ -137,6 +139,8 @@ enum Cmd {
         #[command(flatten)]
         opts: compare_args::CompareArgs,
     },
+    /// Pack the FMU (dist/PGEP.fmu) around the built shared library (scripts/build-fmu).
+    Pack(pack::PackArgs),
     /// Linearised natural frequencies with multiplicities (§10), and damped modes (§15.5).
     Modes {
         #[command(flatten)]
@@ -233,6 +237,7 @@ fn run(cli: Cli) -> Result<(), AppError> {
             println!("(written to {}/compare.md)", o.out_dir.display());
             Ok(())
         }
+        Cmd::Pack(a) => pack::run(a),
         Cmd::Modes { p, damped } => {
             let params = p.load().map_err(AppError::Usage)?;
             let model = pgep::model::Model::new(&params)?;
