@@ -10,6 +10,8 @@
 //! (state, solver workspace and the runtime state [`model::RunState`]: outside inputs and the
 //! shaper's discrete state) → samples ([`model::Outputs`]) → [`metrics`]. The FMU, the CLI and
 //! the optimiser all use the same [`sim::Simulation`].
+//! Applications over the library (the paper's comparison, the optimiser reports, the table and
+//! trajectory writers) sit in [`app`]; the `pgep` binary only adds the command line.
 //!
 //! Unsafe code is denied crate-wide and allowed only in the FMI ABI modules
 //! [`fmi2::boundary`] and [`fmi2::exports`]: the physics, solver, shapers and optimiser are
@@ -17,7 +19,7 @@
 #![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
-pub mod compare;
+pub mod app;
 pub mod fmi2;
 pub mod inputs;
 pub mod metrics;
