@@ -1,4 +1,4 @@
-// ~820 lines: the integrator's work arrays, its call/step phases and the trial-step formulas share one struct; the event phases live in events.rs.
+// ~820 lines: Dop853 with its API, call/step phases and trial-step formulas (one struct); events in events.rs.
 //! The DOP853 integrator [`Dop853`]: construction, options, save/restore, and `integrate`,
 //! split into its phases (trial step → error test → event scan → accept / reject / retake).
 

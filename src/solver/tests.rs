@@ -1,3 +1,4 @@
+// ~750 lines: the solver's unit tests only (one file, so that the code files stay short).
 //! Unit tests of the DOP853 solver (order, dense output, landing, events, errors).
 
 use super::tableau::{A, B, C, E3, E5};
