@@ -60,9 +60,9 @@ const HORIZON_NEEDLE: &str = "horizon";
 /// Base seed of the CI batch.
 const CI_SEED: u64 = 0x5047_4550_f022_0013;
 /// Sequences of the CI batch.
-const CI_SEQUENCES: u64 = 300;
+const CI_SEQUENCES: u64 = 2000;
 /// Maximum calls per sequence (each sequence has 1..=MAX_LEN calls).
-const MAX_LEN: usize = 60;
+const MAX_LEN: usize = 150;
 /// A call running longer than this is a hang.
 const HANG_LIMIT: Duration = Duration::from_secs(30);
 
@@ -840,7 +840,7 @@ fn gen_setup<'w>(rng: &mut Rng, valid: bool) -> Call<'w> {
         }
     }
     let desc =
-        format!("fmi2SetupExperiment(tolerance {tol:?}, startTime {start}, stopTime {stop:?})");
+        format!("fmi2SetupExperiment(tolerance {tol:?}, startTime {start:?}, stopTime {stop:?})");
     call(F::SetupExperiment, desc, expect, move |w| {
         let s = unsafe {
             (w.api().fmi2SetupExperiment)(
@@ -900,7 +900,7 @@ fn gen_do_step<'w>(rng: &mut Rng, m: &Meta, valid: bool) -> Call<'w> {
         expect = Expect::Any;
     }
     let no_prior = rng.below(2) as c_int;
-    let desc = format!("fmi2DoStep(t {t}, h {h}, noSetFMUStatePriorToCurrentPoint {no_prior})");
+    let desc = format!("fmi2DoStep(t {t:?}, h {h:?}, noSetFMUStatePriorToCurrentPoint {no_prior})");
     call(F::DoStep, desc, expect, move |w| {
         let s = unsafe { (w.api().fmi2DoStep)(w.c(), t, h, no_prior) };
         if w.m.state == S::StepComplete {
