@@ -876,12 +876,9 @@ fn gen_do_step<'w>(rng: &mut Rng, m: &Meta, valid: bool) -> Call<'w> {
         }
     }
     if rng.chance(0.03) {
+        // a tiny step never passes the stop time (the model keeps time <= stop)
         h = rng.pick(&[1e-12, 5e-324]);
-        expect = if room.is_some_and(|r| r < 2e-3) {
-            Expect::Error
-        } else {
-            Expect::NotError
-        };
+        expect = Expect::NotError;
     }
     if !valid {
         expect = Expect::Error;
