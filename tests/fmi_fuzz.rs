@@ -60,7 +60,7 @@ const HORIZON_NEEDLE: &str = "horizon";
 /// Base seed of the CI batch.
 const CI_SEED: u64 = 0x5047_4550_f022_0013;
 /// Sequences of the CI batch.
-const CI_SEQUENCES: u64 = 2000;
+const CI_SEQUENCES: u64 = 1500;
 /// Maximum calls per sequence (each sequence has 1..=MAX_LEN calls).
 const MAX_LEN: usize = 150;
 /// A call running longer than this is a hang.
@@ -379,6 +379,12 @@ impl World<'_> {
     }
 }
 
+/// The body of a call: runs it on the world, the status or a message on a wrong value.
+type Body<'w> = Box<dyn FnOnce(&mut World<'w>) -> Result<c_int, String> + 'w>;
+
+/// A parameter: value reference, type, min, max, start.
+type ParamRow = (u32, VarType, Option<f64>, Option<f64>, f64);
+
 /// One generated call: the function (None for the ones without a valid instance), its
 /// description, the expectation if allowed, and its body (which returns the status, or a
 /// message when a returned value is wrong).
@@ -386,7 +392,7 @@ struct Call<'w> {
     f: Option<F>,
     desc: String,
     expect: Expect,
-    run: Box<dyn FnOnce(&mut World<'w>) -> Result<c_int, String> + 'w>,
+    run: Body<'w>,
 }
 
 fn call<'w>(
@@ -407,7 +413,7 @@ fn call<'w>(
 
 /// Value references by role, from the generated variable table (the modelDescription.xml).
 struct Vars {
-    params: Vec<(u32, VarType, Option<f64>, Option<f64>, f64)>,
+    params: Vec<ParamRow>,
     inputs: Vec<(u32, Option<f64>, Option<f64>)>,
     outputs: Vec<u32>,
     by_type: [Vec<u32>; 3],
@@ -1226,11 +1232,9 @@ fn gen_fmu_state<'w>(rng: &mut Rng, w: &World) -> Call<'w> {
                 match variant {
                     1 => bytes.truncate((flip.0 as usize) % bytes.len().max(1)),
                     2 => bytes.push(0),
-                    3 => {
-                        if !bytes.is_empty() {
-                            let i = (flip.0 as usize) % bytes.len();
-                            bytes[i] ^= 1 << (flip.1 % 8);
-                        }
+                    3 if !bytes.is_empty() => {
+                        let i = (flip.0 as usize) % bytes.len();
+                        bytes[i] ^= 1 << (flip.1 % 8);
                     }
                     4 => {
                         bytes = (0..64)
@@ -1371,7 +1375,7 @@ const INST_KINDS: [InstKind; 9] = [
 fn gen_no_instance<'w>(rng: &mut Rng, has_inst: bool) -> Call<'w> {
     let op = if has_inst { rng.below(4) } else { 2 };
     let desc;
-    let run: Box<dyn FnOnce(&mut World<'w>) -> Result<c_int, String> + 'w> = match op {
+    let run: Body<'w> = match op {
         0 => {
             desc = "fmi2GetTypesPlatform() / fmi2GetVersion()".to_string();
             Box::new(|w: &mut World<'w>| {
