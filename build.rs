@@ -14,17 +14,21 @@
 //! # Outputs (all in `OUT_DIR`)
 //! * `modelDescription.xml`: the FMU's model description (packed by `scripts/build-fmu`).
 //! * `vars_table.rs`: the GUID, value-reference constants (`vr::V0`, ...), the static variable
-//!   table with one accessor function per variable, and a value-reference index; included by
-//!   `src/fmi2/vars.rs`.
+//!   table with a typed getter and setter per parameter (`get_<vr>`, `set_<vr>`: the field
+//!   access with the `conv` column's conversion written out) and a getter per output, and a
+//!   value-reference index; included by `src/fmi2/vars.rs`.
+//! * `param_ranges.rs`: the range of every parameter's `Params` key (the variable's min/max in
+//!   the key's unit); included by `src/params/validate.rs`, so the XML's min/max and the ranges
+//!   that `Params::validate` enforces are the same numbers.
 //! * `index.html`: documentation/index.html, from `modelDescription/index.template.html`.
 //!
 //! # The build FAILS on
 //! duplicate names or value references, a `modelIdentifier` other than `pgep`, an unknown unit,
 //! display unit or declared type, an inconsistent causality/variability/type, a start value
-//! outside [min, max], or a parameter start value that differs from the physics defaults in
-//! `src/data/pgep-reference.toml` (derived defaults such as the half backlash are recomputed here
-//! from the TOML and compared to 1e-9 relative). Parameters whose default is not in the TOML
-//! (serde defaults of `Params`) are checked by the unit test `fmi2::vars::tests`.
+//! outside [min, max], or a numeric parameter without min and max. That every parameter's start
+//! value is the physics default (`Params::default()`, i.e. `src/data/pgep-reference.toml` and the
+//! serde defaults) is checked by the unit test
+//! `fmi2::vars::tests::parameter_starts_equal_the_physics_defaults`.
 
 use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -33,7 +37,6 @@ use std::path::PathBuf;
 
 const TABLE: &str = "modelDescription/variables.toml";
 const TEMPLATE: &str = "modelDescription/index.template.html";
-const PHYSICS: &str = "src/data/pgep-reference.toml";
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -182,7 +185,7 @@ fn num(v: &toml::Value, what: &str) -> f64 {
 }
 
 fn main() {
-    for p in [TABLE, TEMPLATE, PHYSICS, "build.rs"] {
+    for p in [TABLE, TEMPLATE, "build.rs"] {
         println!("cargo:rerun-if-changed={p}");
     }
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("CARGO_MANIFEST_DIR"));
@@ -191,9 +194,6 @@ fn main() {
         std::fs::read_to_string(manifest.join(p)).unwrap_or_else(|e| panic!("cannot read {p}: {e}"))
     };
     let table: Table = toml::from_str(&read(TABLE)).unwrap_or_else(|e| fail(format!("{e}")));
-    let physics: toml::Table = read(PHYSICS)
-        .parse()
-        .unwrap_or_else(|e| panic!("{PHYSICS}: {e}"));
     let template = read(TEMPLATE);
 
     let pkg = std::env::var("CARGO_PKG_NAME").unwrap_or_default();
@@ -235,7 +235,7 @@ fn main() {
     }
 
     let vars = expand(&table, &types);
-    check(&vars, &units, &types, &physics);
+    check(&vars, &units);
 
     let canonical = canonical_string(&table, &vars);
     let guid = guid_of(&canonical);
@@ -247,6 +247,8 @@ fn main() {
         rust_table(&table, &vars, &guid),
     )
     .expect("write vars_table.rs");
+    std::fs::write(out_dir.join("param_ranges.rs"), range_table(&vars))
+        .expect("write param_ranges.rs");
     std::fs::write(
         out_dir.join("index.html"),
         documentation(&template, &table, &vars, &guid),
@@ -361,75 +363,7 @@ fn expand(table: &Table, types: &BTreeMap<&str, &TypeDef>) -> Vec<Var> {
     vars
 }
 
-fn physics_default(v: &Var, physics: &toml::Table) -> Option<(Start, f64)> {
-    let key = v.key.as_deref()?;
-    let got = physics.get(key);
-    let f = |x: &toml::Value| num(x, key);
-    match (v.conv.as_str(), got) {
-        ("", Some(toml::Value::Boolean(b))) => Some((Start::Boolean(*b), 0.0)),
-        ("", Some(toml::Value::Integer(i))) if v.ty == "Integer" => Some((Start::Integer(*i), 0.0)),
-        ("", Some(x)) => Some((Start::Real(f(x)), 1e-12)),
-        ("kmh", Some(x)) => Some((Start::Real(f(x) / 3.6), 1e-12)),
-        ("distribution", Some(toml::Value::String(s))) => {
-            let code = match s.as_str() {
-                "Hd_BD" => 1,
-                "Eq_BD" => 2,
-                "Ec_BD" => 3,
-                _ => fail(format!("{PHYSICS}: unknown {key} {s:?}")),
-            };
-            Some((Start::Integer(code), 0.0))
-        }
-        ("shaper", Some(toml::Value::String(s))) => {
-            let code = match s.as_str() {
-                "conventional" => 0,
-                "tsrbm" => 1,
-                _ => fail(format!("{PHYSICS}: unknown {key} {s:?}")),
-            };
-            Some((Start::Integer(code), 0.0))
-        }
-        ("ts_form", Some(toml::Value::String(s))) => {
-            let code = match s.as_str() {
-                "smooth" => 0,
-                "hermite" => 1,
-                "coefficients" => 2,
-                _ => fail(format!("{PHYSICS}: unknown {key} {s:?}")),
-            };
-            Some((Start::Integer(code), 0.0))
-        }
-        ("half_backlash", Some(x)) => Some((Start::Real(f(x)), 1e-12)),
-        ("half_backlash", None) => {
-            // spec §4.2: Δb = j_bn / (2 cos β_b), β_b = atan(tan β cos α_t), α_t = atan(tan α_n / cos β)
-            let g = |k: &str| {
-                num(
-                    physics
-                        .get(k)
-                        .unwrap_or_else(|| fail(format!("{PHYSICS} has no {k}"))),
-                    k,
-                )
-            };
-            let beta = g("helix_angle_deg").to_radians();
-            let alpha_n = g("normal_pressure_angle_deg").to_radians();
-            let alpha_t = (alpha_n.tan() / beta.cos()).atan();
-            let beta_b = (beta.tan() * alpha_t.cos()).atan();
-            Some((
-                Start::Real(g("backlash_normal_total_mm") * 1e-3 / (2.0 * beta_b.cos())),
-                1e-9,
-            ))
-        }
-        (_, None) => None,
-        (c, Some(x)) => fail(format!(
-            "{}: conv {c:?} does not fit the physics default {x}",
-            v.name
-        )),
-    }
-}
-
-fn check(
-    vars: &[Var],
-    units: &BTreeMap<&str, &Unit>,
-    _types: &BTreeMap<&str, &TypeDef>,
-    physics: &toml::Table,
-) {
+fn check(vars: &[Var], units: &BTreeMap<&str, &Unit>) {
     let mut names = BTreeSet::new();
     let mut consts = BTreeSet::new();
     let mut vrs = BTreeMap::new();
@@ -520,22 +454,12 @@ fn check(
                         v.name
                     ));
                 }
-                if let Some((want, rel)) = physics_default(v, physics) {
-                    let same = match (start, &want) {
-                        (Start::Real(a), Start::Real(b)) => {
-                            (a - b).abs() <= rel * b.abs().max(f64::MIN_POSITIVE)
-                        }
-                        (a, b) => a == b,
-                    };
-                    if !same {
-                        fail(format!(
-                            "{}: start {:?} differs from the physics default {:?} (from {PHYSICS} key {})",
-                            v.name,
-                            start,
-                            want,
-                            v.key.as_deref().unwrap_or("")
-                        ));
-                    }
+                if v.ty != "Boolean" && (v.min.is_none() || v.max.is_none()) {
+                    fail(format!(
+                        "{}: a parameter needs min and max (they are the range that \
+                         Params::validate enforces, src/params/validate.rs)",
+                        v.name
+                    ));
                 }
             }
             "output" => {
@@ -606,6 +530,26 @@ fn fmt_f64(x: f64) -> String {
     // shortest representation that reads back to the same double (valid xs:double too)
     let s = format!("{x:?}");
     s.replace("inf", "INF")
+}
+
+/// A bound as written in the XML and the documentation: an integer for Integer variables.
+fn fmt_bound(x: f64, int: bool) -> String {
+    if int {
+        format!("{}", x as i64)
+    } else {
+        fmt_f64(x)
+    }
+}
+
+/// The ` min="…" max="…"` attributes of a variable or type (absent bounds left out).
+fn min_max_attrs(min: Option<f64>, max: Option<f64>, int: bool) -> String {
+    let mut a = String::new();
+    for (name, x) in [("min", min), ("max", max)] {
+        if let Some(x) = x {
+            let _ = write!(a, r#" {name}="{}""#, fmt_bound(x, int));
+        }
+    }
+    a
 }
 
 fn canonical_string(table: &Table, vars: &[Var]) -> String {
@@ -727,29 +671,7 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         if let Some(u) = &t.display_unit {
             let _ = write!(a, r#" displayUnit="{}""#, esc(u));
         }
-        let int = t.base == "Integer";
-        if let Some(v) = t.min {
-            let _ = write!(
-                a,
-                r#" min="{}""#,
-                if int {
-                    format!("{}", v as i64)
-                } else {
-                    fmt_f64(v)
-                }
-            );
-        }
-        if let Some(v) = t.max {
-            let _ = write!(
-                a,
-                r#" max="{}""#,
-                if int {
-                    format!("{}", v as i64)
-                } else {
-                    fmt_f64(v)
-                }
-            );
-        }
+        a.push_str(&min_max_attrs(t.min, t.max, t.base == "Integer"));
         let _ = writeln!(x, r#"    <SimpleType name="{}">"#, esc(&t.name));
         let _ = writeln!(x, "      <{}{a}/>", t.base);
         let _ = writeln!(x, "    </SimpleType>");
@@ -801,30 +723,8 @@ fn model_description(table: &Table, vars: &[Var], guid: &str) -> String {
         if let Some(u) = &v.display_unit {
             let _ = write!(a, r#" displayUnit="{}""#, esc(u));
         }
-        let int = v.ty == "Integer";
         if v.ty != "Boolean" {
-            if let Some(m) = v.min {
-                let _ = write!(
-                    a,
-                    r#" min="{}""#,
-                    if int {
-                        format!("{}", m as i64)
-                    } else {
-                        fmt_f64(m)
-                    }
-                );
-            }
-            if let Some(m) = v.max {
-                let _ = write!(
-                    a,
-                    r#" max="{}""#,
-                    if int {
-                        format!("{}", m as i64)
-                    } else {
-                        fmt_f64(m)
-                    }
-                );
-            }
+            a.push_str(&min_max_attrs(v.min, v.max, v.ty == "Integer"));
         }
         match &v.start {
             Some(Start::Real(s)) => {
@@ -947,27 +847,46 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
         let _ = writeln!(r, "    pub const {}: u32 = {};", const_name(&v.name), v.vr);
     }
     let _ = writeln!(r, "}}");
-    // accessor functions
+    // accessor functions: the conversion of the `conv` column written out, both ways
     for v in vars {
         if v.causality == "parameter" {
             let key = v.key.as_deref().unwrap_or("");
-            let body = match (v.ty.as_str(), v.conv.as_str()) {
-                ("Real", "") => format!("Value::Real(p.{key})"),
-                ("Real", "kmh") => format!("Value::Real(p.{key} / 3.6)"),
-                ("Real", "half_backlash") => format!(
-                    "Value::Real(p.{key}.unwrap_or_else(|| crate::gear::GearSet::new(p).{}))",
-                    v.derived.as_deref().unwrap_or("")
+            let (get, set) = match (v.ty.as_str(), v.conv.as_str()) {
+                ("Real", "") => (format!("Value::Real(p.{key})"), format!("p.{key} = x")),
+                // the FMU value is m/s, the key km/h
+                ("Real", "kmh") => (
+                    format!("Value::Real(p.{key} / 3.6)"),
+                    format!("p.{key} = x * 3.6"),
                 ),
-                ("Integer", "") => format!("Value::Integer(p.{key} as i32)"),
-                ("Integer", "distribution" | "shaper") => format!("Value::Integer(p.{key}.code())"),
-                ("Integer", "ts_form") => format!("Value::Integer(ts_form_code(p.{key}))"),
-                ("Boolean", "") => format!("Value::Boolean(p.{key})"),
+                ("Real", "half_backlash") => (
+                    format!(
+                        "Value::Real(p.{key}.unwrap_or_else(|| crate::gear::GearSet::new(p).{}))",
+                        v.derived.as_deref().unwrap_or("")
+                    ),
+                    format!("p.{key} = Some(x)"),
+                ),
+                // counts and the enum codes of src/params/enums.rs
+                ("Integer", "" | "distribution" | "shaper" | "ts_form") => (
+                    format!("Value::Integer(IntCode::to_code(&p.{key}))"),
+                    format!("p.{key} = IntCode::from_fmi(x)?"),
+                ),
+                ("Boolean", "") => (format!("Value::Boolean(p.{key})"), format!("p.{key} = x")),
                 (t, c) => fail(format!(
                     "{}: no accessor for type {t} with conv {c:?}",
                     v.name
                 )),
             };
-            let _ = writeln!(r, "fn get_{}(p: &Params) -> Value {{\n    {body}\n}}", v.vr);
+            let _ = writeln!(r, "fn get_{}(p: &Params) -> Value {{\n    {get}\n}}", v.vr);
+            let _ = writeln!(
+                r,
+                "fn set_{vr}(p: &mut Params, v: Value) -> Result<(), String> {{\n    \
+                 let Value::{ty}(x) = v else {{\n        \
+                 return Err(format!(\"internal: {{v:?}} for the {ty} {name}\"));\n    }};\n    \
+                 {set};\n    Ok(())\n}}",
+                vr = v.vr,
+                ty = v.ty,
+                name = v.name,
+            );
         } else if v.causality == "input" {
             // inputs are read and written by the instance (src/fmi2/instance.rs)
         } else {
@@ -1013,19 +932,10 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
             };
             format!("Access::Input {{ slot: {slot} }}")
         } else if v.causality == "parameter" {
-            let conv = match v.conv.as_str() {
-                "" => "Conv::Same",
-                "kmh" => "Conv::KmhToMps",
-                "distribution" => "Conv::Distribution",
-                "shaper" => "Conv::Shaper",
-                "ts_form" => "Conv::TsForm",
-                "half_backlash" => "Conv::HalfBacklash",
-                c => fail(format!("unknown conv {c}")),
-            };
             format!(
-                "Access::Param {{ key: {:?}, conv: {conv}, get: get_{} }}",
+                "Access::Param {{ key: {:?}, get: get_{vr}, set: set_{vr} }}",
                 v.key.as_deref().unwrap_or(""),
-                v.vr
+                vr = v.vr
             )
         } else {
             format!("Access::Output {{ get: out_{} }}", v.vr)
@@ -1070,12 +980,45 @@ fn rust_table(table: &Table, vars: &[Var], guid: &str) -> String {
     r
 }
 
+/// `param_ranges.rs`: the range of every parameter's key, in the key's unit.
+fn range_table(vars: &[Var]) -> String {
+    let mut r = String::new();
+    let _ = writeln!(
+        r,
+        "// Generated by build.rs from modelDescription/variables.toml: do not edit."
+    );
+    let params: Vec<&Var> = vars
+        .iter()
+        .filter(|v| v.causality == "parameter" && v.ty != "Boolean")
+        .collect();
+    let _ = writeln!(
+        r,
+        "/// The ranges of the keys of the FMU parameters (their min/max in the key's unit)."
+    );
+    let _ = writeln!(r, "pub static FMU_RANGES: [Range; {}] = [", params.len());
+    for v in params {
+        let key = v.key.as_deref().unwrap_or("");
+        // the key's unit: km/h for conv "kmh", else the variable's own
+        let (scale, unit) = match v.conv.as_str() {
+            "kmh" => (3.6, "km/h"),
+            _ => (1.0, v.unit.as_deref().unwrap_or("")),
+        };
+        let bound = |x: Option<f64>, inf: f64| x.map_or(inf, |x| x * scale);
+        let _ = writeln!(
+            r,
+            "    Range {{ key: {key:?}, lo: {:?}, hi: {:?}, lo_open: false, unit: {unit:?}, \
+             get: |p| RangeValue::range_value(&p.{key}), \
+             set: |p, x| RangeValue::set_range_value(&mut p.{key}, x) }},",
+            bound(v.min, f64::NEG_INFINITY),
+            bound(v.max, f64::INFINITY),
+        );
+    }
+    let _ = writeln!(r, "];");
+    r.replace("inf,", "f64::INFINITY,")
+}
+
 fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> String {
-    let fmt_opt = |x: Option<f64>, int: bool| match x {
-        Some(v) if int => format!("{}", v as i64),
-        Some(v) => fmt_f64(v),
-        None => String::new(),
-    };
+    let fmt_opt = |x: Option<f64>, int: bool| x.map_or(String::new(), |x| fmt_bound(x, int));
     let start = |s: &Option<Start>| match s {
         Some(Start::Real(x)) => fmt_f64(*x),
         Some(Start::Integer(i)) => i.to_string(),
@@ -1136,7 +1079,8 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
         );
     }
     let e = &table.experiment;
-    let n_par = vars.iter().filter(|v| v.causality == "parameter").count();
+    let count = |c: &str| vars.iter().filter(|v| v.causality == c).count();
+    let n_par = count("parameter");
     template
         .replace("{{MODEL_NAME}}", &esc(&table.model.modelName))
         .replace("{{MODEL_IDENTIFIER}}", &esc(&table.model.modelIdentifier))
@@ -1148,7 +1092,8 @@ fn documentation(template: &str, table: &Table, vars: &[Var], guid: &str) -> Str
         .replace("{{GUID}}", guid)
         .replace("{{N_VARIABLES}}", &vars.len().to_string())
         .replace("{{N_PARAMETERS}}", &n_par.to_string())
-        .replace("{{N_OUTPUTS}}", &(vars.len() - n_par).to_string())
+        .replace("{{N_OUTPUTS}}", &count("output").to_string())
+        .replace("{{N_INPUTS}}", &count("input").to_string())
         .replace("{{START_TIME}}", &fmt_f64(e.startTime))
         .replace("{{STOP_TIME}}", &fmt_f64(e.stopTime))
         .replace("{{TOLERANCE}}", &fmt_f64(e.tolerance))

@@ -128,6 +128,42 @@ const CASES: &[Case] = &[
         needle: Some("tsrbm_c1"),
     },
     Case {
+        name: "vehicle_mass = 1e30 (past the declared max)",
+        run: |f| f.set_real(vr::VEHICLE_MASS, 1e30),
+        status: ERROR,
+        needle: Some("vehicle_mass = 1e30 kg is outside [100, 100000] kg"),
+    },
+    Case {
+        name: "wheel_radius = 5 m (past the declared max)",
+        run: |f| f.set_real(vr::WHEEL_RADIUS, 5.0),
+        status: ERROR,
+        needle: Some("wheel_radius = 5 m is outside [0.05, 2] m"),
+    },
+    Case {
+        name: "motor_rotor_inertia = 1e3 (past the declared max)",
+        run: |f| f.set_real(vr::MOTOR_ROTOR_INERTIA, 1e3),
+        status: ERROR,
+        needle: Some("motor_rotor_inertia = 1000 kg.m2 is outside [0, 10] kg.m2"),
+    },
+    Case {
+        name: "v0 = 0 (below the declared min, launch from rest)",
+        run: |f| f.set_real(vr::V0, 0.0),
+        status: ERROR,
+        needle: Some("v0 = 0 m/s is outside [0.1, 83.33333333333333] m/s"),
+    },
+    Case {
+        name: "T_md inside the declared range but outside the motor envelope",
+        run: |f| f.set_real(vr::T_MD, 1000.0),
+        status: ERROR,
+        needle: Some("envelope"),
+    },
+    Case {
+        name: "shaper = 6 names the range",
+        run: |f| f.set_int(vr::SHAPER, 6),
+        status: ERROR,
+        needle: Some("shaper = 6 is outside [0, 5]"),
+    },
+    Case {
         name: "inconsistent parameters (hub inertia) found at exit",
         run: |f| {
             assert_eq!(f.set_bool(vr::DRIVELINE_COMPLIANCE, true), OK);

@@ -1,6 +1,6 @@
 //! `pgep`: command-line front end of the PGEP model (simulate, modes).
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use pgep::metrics;
 use pgep::modes;
 use pgep::optimize::{
@@ -27,33 +27,20 @@ struct Cli {
     cmd: Cmd,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum ShaperArg {
-    Conventional,
-    Tsrbm,
-    RateLimit,
-    TwoStage,
-    InputShaped,
+/// `--shaper`: a name of `ShaperKind` (`tsrbm`, `rate-limit`, `two_stage`, …) or its FMU code.
+fn parse_shaper(s: &str) -> Result<ShaperKind, String> {
+    ShaperKind::parse(s)
+        .ok_or_else(|| format!("unknown shaper {s:?}: allowed {}", ShaperKind::allowed()))
 }
 
-impl ShaperArg {
-    fn kind(self) -> ShaperKind {
-        match self {
-            ShaperArg::Conventional => ShaperKind::Conventional,
-            ShaperArg::Tsrbm => ShaperKind::Tsrbm,
-            ShaperArg::RateLimit => ShaperKind::RateLimit,
-            ShaperArg::TwoStage => ShaperKind::TwoStage,
-            ShaperArg::InputShaped => ShaperKind::InputShaped,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-#[allow(non_camel_case_types)]
-enum DistArg {
-    Hd_BD,
-    Eq_BD,
-    Ec_BD,
+/// `--distribution`: `Hd_BD`, `hd-bd`, `Hd-BD`, … or the FMU code 1, 2, 3.
+fn parse_distribution(s: &str) -> Result<Distribution, String> {
+    Distribution::parse(s).ok_or_else(|| {
+        format!(
+            "unknown distribution {s:?}: allowed {}",
+            Distribution::allowed()
+        )
+    })
 }
 
 #[derive(clap::Args)]
@@ -64,7 +51,9 @@ struct ParamArgs {
     /// Start from the compliant-driveline set of spec §15 instead of the reference set.
     #[arg(long)]
     compliant: bool,
-    /// KEY=VALUE override of any TOML key (VALUE is TOML, or a plain string).
+    /// KEY=VALUE override of any TOML key (VALUE is TOML, or a plain string) or FMU parameter
+    /// name in the FMU's unit (`--set N=3`, `--set tsrbm_dt=0.09`, `--set v0=20` in m/s,
+    /// `--set shaper=tsrbm` or `--set shaper=1`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
 }
@@ -91,8 +80,17 @@ impl ParamArgs {
             let (k, v) = kv
                 .split_once('=')
                 .ok_or_else(|| format!("--set {kv}: expected KEY=VALUE"))?;
-            p.set_from_str(k.trim(), v.trim())
-                .map_err(|e| e.to_string())?;
+            let k = k.trim();
+            if Params::keys().iter().any(|x| x == k) {
+                p.set_from_str(k, v.trim())
+                    .map_err(|e| format!("--set {kv}: {e}"))?;
+            } else if let Some(r) = pgep::fmi2::vars::set_parameter_from_str(&mut p, k, v) {
+                r.map_err(|e| format!("--set {kv}: {e}"))?;
+            } else {
+                // neither a key nor an FMU name: the key error, with its near keys
+                p.set_from_str(k, v.trim())
+                    .map_err(|e| format!("--set {kv}: {e} (nor is it an FMU parameter name)"))?;
+            }
         }
         Ok(p)
     }
@@ -104,12 +102,13 @@ enum Cmd {
     Simulate {
         #[command(flatten)]
         p: ParamArgs,
-        /// Motor-torque shaper.
-        #[arg(long, value_enum)]
-        shaper: Option<ShaperArg>,
-        /// Braking distribution.
-        #[arg(long, value_enum)]
-        distribution: Option<DistArg>,
+        /// Motor-torque shaper: conventional, tsrbm, rate_limit, two_stage, input_shaped,
+        /// external (`-` or `_`), or the FMU code 0..5.
+        #[arg(long, value_parser = parse_shaper)]
+        shaper: Option<ShaperKind>,
+        /// Braking distribution: Hd_BD, Eq_BD, Ec_BD (any case, `-` or `_`), or the code 1..3.
+        #[arg(long, value_parser = parse_distribution)]
+        distribution: Option<Distribution>,
         /// End time [s] (default: sim_end_s of the parameters).
         #[arg(long)]
         t_end: Option<f64>,
@@ -130,9 +129,9 @@ enum Cmd {
     Optimize {
         #[command(flatten)]
         p: ParamArgs,
-        /// Shaper whose parameter box is searched.
-        #[arg(long, value_enum, default_value = "tsrbm")]
-        shaper: ShaperArg,
+        /// Shaper whose parameter box is searched (names and codes as for `simulate --shaper`).
+        #[arg(long, value_parser = parse_shaper, default_value = "tsrbm")]
+        shaper: ShaperKind,
         /// Decision variable KEY=LO:HI (repeatable; replaces the shaper's default box).
         #[arg(long = "var", value_name = "KEY=LO:HI")]
         vars: Vec<String>,
@@ -217,14 +216,10 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let mut params = p.load()?;
             if let Some(s) = shaper {
-                params.shaper = s.kind();
+                params.shaper = s;
             }
             if let Some(d) = distribution {
-                params.distribution_case = match d {
-                    DistArg::Hd_BD => Distribution::HdBd,
-                    DistArg::Eq_BD => Distribution::EqBd,
-                    DistArg::Ec_BD => Distribution::EcBd,
-                };
+                params.distribution_case = d;
             }
             params.validate().map_err(|e| e.to_string())?;
             let t_end = t_end.unwrap_or(params.sim_end_s);
@@ -288,7 +283,7 @@ fn run(cli: Cli) -> Result<(), String> {
             front_csv,
         } => {
             let mut params = p.load()?;
-            params.shaper = shaper.kind();
+            params.shaper = shaper;
             if hydraulic_fill {
                 params.hydraulic_fill = true;
             }

@@ -10,7 +10,7 @@
 
 use super::state::{self, Snapshot};
 use super::vars::{
-    self, Access, Causality, Conv, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES,
+    self, Access, Causality, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES,
 };
 use crate::inputs::{Inputs, Ramp};
 use crate::params::{Params, ShaperKind};
@@ -1022,12 +1022,6 @@ impl Instance {
             Value::Integer(i) => i.to_string(),
             Value::Boolean(b) => b.to_string(),
         };
-        let range = || match (v.min, v.max) {
-            (Some(a), Some(b)) => format!("[{a}, {b}]"),
-            (Some(a), None) => format!("[{a}, inf)"),
-            (None, Some(b)) => format!("(-inf, {b}]"),
-            (None, None) => "any finite value".into(),
-        };
         if let (Access::Input { slot }, Value::Real(x)) = (v.access, value) {
             Self::check_input(v, x, "value")?;
             let i = slot.index();
@@ -1044,7 +1038,7 @@ impl Instance {
             }
             return Ok(());
         }
-        let Access::Param { key, conv, .. } = v.access else {
+        let Access::Param { set, .. } = v.access else {
             return Err(Fail::error(format!(
                 "{} (vr {vr}) is an output: it cannot be set",
                 v.name
@@ -1058,32 +1052,16 @@ impl Instance {
                 self.mode.name()
             )));
         }
-        let x = match value {
-            Value::Real(x) => Some(x),
-            Value::Integer(i) => Some(f64::from(i)),
-            Value::Boolean(_) => None,
-        };
-        if let Some(x) = x {
-            if !x.is_finite() {
-                return Err(Fail::error(format!(
-                    "{} = {shown} is not finite: allowed {}",
-                    v.name,
-                    range()
-                )));
-            }
-            if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
-                return Err(Fail::error(format!(
-                    "{} = {shown} is out of range: allowed {}",
-                    v.name,
-                    range()
-                )));
-            }
-        }
-        let tv = to_value(conv, value)
+        // the declared range (modelDescription min/max, the same numbers Params::validate uses)
+        v.check_declared(value)
+            .map_err(|e| Fail::error(format!("{e}; the value is refused")))?;
+        // the typed field write, then the whole set validated (cross-field rules)
+        let mut p = self.params.clone();
+        set(&mut p, value)
             .map_err(|e| Fail::error(format!("{} = {shown} is invalid: {e}", v.name)))?;
-        self.params
-            .set(key, tv)
+        p.validate()
             .map_err(|e| Fail::error(format!("{} = {shown} is rejected ({e})", v.name)))?;
+        self.params = p;
         self.sim = None;
         self.outputs = None;
         self.log_event(|| format!("set {} = {shown}", v.name));
@@ -1476,10 +1454,6 @@ impl Instance {
             Fail::fatal(format!("internal error, the instance is unusable: {msg}")),
         );
     }
-}
-
-fn to_value(conv: Conv, v: Value) -> Result<toml::Value, String> {
-    vars::to_param_value(conv, v)
 }
 
 #[cfg(test)]

@@ -2,14 +2,16 @@
 //! (the one source of every variable: see the build script's doc comment for why).
 //!
 //! [`VARIABLES`] lists every scalar variable in the order of `ModelVariables`, with the
-//! accessor that reads it from [`Params`] (parameters) or [`Outputs`] (outputs); parameters are
-//! written through [`Params::set`] under their [`Access::Param::key`]. [`vr`] holds the value
+//! typed accessors that read and write it in [`Params`] (parameters: `get_<vr>` / `set_<vr>`, the
+//! field access with the unit or code conversion of the table's `conv` column written out) or
+//! read it from [`Outputs`] (outputs). [`vr`] holds the value
 //! reference of every variable as a constant, [`GUID`] the GUID of this build, and
 //! [`MODEL_DESCRIPTION_XML`] / [`DOCUMENTATION_HTML`] the generated files that
 //! `scripts/build-fmu` packs.
 
 use crate::model::Model;
-use crate::params::{CubicForm, Distribution, Params, ShaperKind};
+use crate::params::validate::fmt_num;
+use crate::params::{IntCode, Params};
 use crate::sim::Outputs;
 
 /// FMI base type of a variable.
@@ -78,34 +80,18 @@ pub enum Value {
     Boolean(bool),
 }
 
-/// How an FMU parameter value maps onto its `Params` key.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Conv {
-    /// Same value (SI in both).
-    Same,
-    /// FMU m/s, key km/h.
-    KmhToMps,
-    /// Integer code of [`Distribution`].
-    Distribution,
-    /// Integer code of [`ShaperKind`].
-    Shaper,
-    /// Integer code of [`CubicForm`] (0 smooth, 1 Hermite, 2 coefficients).
-    TsForm,
-    /// Optional override of a half backlash (default derived from the normal backlash).
-    HalfBacklash,
-}
-
 /// How a variable is read (and, for parameters, written).
 #[derive(Debug, Clone, Copy)]
 pub enum Access {
-    /// A parameter: the `Params` key it sets and the function that reads it.
+    /// A parameter: its `Params` key and the generated typed field accessors.
     Param {
-        /// Key for [`Params::set`].
+        /// The `Params` field (= TOML key) it reads and writes.
         key: &'static str,
-        /// Value mapping.
-        conv: Conv,
         /// Reads the FMU value from the parameters.
         get: fn(&Params) -> Value,
+        /// Writes the FMU value into the field (converted: m/s → km/h, code → enum, …); an error
+        /// in plain words for a code that is no variant. It does not validate.
+        set: fn(&mut Params, Value) -> Result<(), String>,
     },
     /// An input, held by the instance.
     Input {
@@ -157,44 +143,6 @@ pub fn contact_state(delta: f64, half_backlash: f64) -> i32 {
     }
 }
 
-/// FMU code of a TS-RBM cubic form (0 smooth, 1 Hermite, 2 coefficients).
-pub fn ts_form_code(f: CubicForm) -> i32 {
-    match f {
-        CubicForm::Smooth => 0,
-        CubicForm::Hermite => 1,
-        CubicForm::Coefficients => 2,
-    }
-}
-
-/// The TOML value for `Params::set` of an FMU value, or why it has no meaning.
-pub fn to_param_value(conv: Conv, value: Value) -> Result<toml::Value, String> {
-    Ok(match (conv, value) {
-        (Conv::Same | Conv::HalfBacklash, Value::Real(x)) => toml::Value::Float(x),
-        (Conv::KmhToMps, Value::Real(x)) => toml::Value::Float(x * 3.6),
-        (Conv::Same, Value::Integer(i)) => toml::Value::Integer(i64::from(i)),
-        (Conv::Same, Value::Boolean(b)) => toml::Value::Boolean(b),
-        (Conv::Distribution, Value::Integer(i)) => match Distribution::from_code(i) {
-            Some(d) => toml::Value::String(d.name().into()),
-            None => return Err("allowed: 1 = Hd-BD, 2 = Eq-BD, 3 = Ec-BD".into()),
-        },
-        (Conv::Shaper, Value::Integer(i)) => match ShaperKind::from_code(i) {
-            Some(k) => toml::Value::String(k.name().into()),
-            None => {
-                return Err(
-                    "allowed: 0 = conventional RBM, 1 = TS-RBM, 2 = rate limit, 3 = two-stage, 4 = input-shaped".into(),
-                )
-            }
-        },
-        (Conv::TsForm, Value::Integer(i)) => match i {
-            0 => toml::Value::String("smooth".into()),
-            1 => toml::Value::String("hermite".into()),
-            2 => toml::Value::String("coefficients".into()),
-            _ => return Err("allowed: 0 = smooth, 1 = Hermite, 2 = coefficients".into()),
-        },
-        (c, v) => return Err(format!("internal: conversion {c:?} does not take {v:?}")),
-    })
-}
-
 include!(concat!(env!("OUT_DIR"), "/vars_table.rs"));
 
 /// The generated modelDescription.xml of this build (the FMU's `modelDescription.xml`).
@@ -202,6 +150,107 @@ pub const MODEL_DESCRIPTION_XML: &str =
     include_str!(concat!(env!("OUT_DIR"), "/modelDescription.xml"));
 /// The generated documentation page (the FMU's `documentation/index.html`).
 pub const DOCUMENTATION_HTML: &str = include_str!(concat!(env!("OUT_DIR"), "/index.html"));
+
+/// `x unit`, or `x` for dimensionless values.
+fn with_unit(x: &str, unit: &str) -> String {
+    if unit.is_empty() || unit == "1" {
+        x.to_string()
+    } else {
+        format!("{x} {unit}")
+    }
+}
+
+impl Variable {
+    /// The declared range, FMI style: `[100, 100000] kg`.
+    pub fn declared_range(&self) -> String {
+        let b = |x: Option<f64>, inf: &str| x.map_or(inf.to_string(), fmt_num);
+        with_unit(
+            &format!("[{}, {}]", b(self.min, "-inf"), b(self.max, "inf")),
+            self.unit,
+        )
+    }
+
+    /// Checks a value against the declared min/max (the range `Params::validate` also enforces
+    /// on the key): `vehicle_mass = 1e30 kg is outside [100, 100000] kg (parameter
+    /// vehicle_mass_kg)`.
+    pub fn check_declared(&self, value: Value) -> Result<(), String> {
+        let x = match value {
+            Value::Real(x) => x,
+            Value::Integer(i) => f64::from(i),
+            Value::Boolean(_) => return Ok(()),
+        };
+        if x.is_finite() && self.min.is_none_or(|m| x >= m) && self.max.is_none_or(|m| x <= m) {
+            return Ok(());
+        }
+        let what = if x.is_finite() {
+            "is outside"
+        } else {
+            "is not finite: allowed"
+        };
+        let key = match self.access {
+            Access::Param { key, .. } => format!(" (parameter {key})"),
+            _ => String::new(),
+        };
+        Err(format!(
+            "{} = {} {what} {}{key}",
+            self.name,
+            with_unit(&fmt_num(x), self.unit),
+            self.declared_range()
+        ))
+    }
+}
+
+/// Sets a parameter by its FMU variable name from text, as the CLI's `--set N=3`,
+/// `--set tsrbm_dt=0.09` or `--set shaper=tsrbm` does: the value in the FMU's unit (`v0` in m/s),
+/// an Integer as its code or, for the enum parameters, as a name (any spelling of
+/// `crate::params::enums`). `None` if `name` is no FMU parameter. The range is the declared one;
+/// the whole set is validated; on an error `p` is unchanged.
+pub fn set_parameter_from_str(
+    p: &mut Params,
+    name: &str,
+    text: &str,
+) -> Option<Result<(), String>> {
+    let v = by_name(name)?;
+    let Access::Param { key, set, .. } = v.access else {
+        return None;
+    };
+    let text = text.trim();
+    let value = match v.ty {
+        VarType::Real => text.parse().map(Value::Real).ok(),
+        VarType::Integer => text.parse().map(Value::Integer).ok(),
+        VarType::Boolean => match text {
+            "true" | "1" => Some(Value::Boolean(true)),
+            "false" | "0" => Some(Value::Boolean(false)),
+            _ => None,
+        },
+    };
+    Some((|| {
+        let mut q = p.clone();
+        match value {
+            Some(value) => {
+                v.check_declared(value)?;
+                set(&mut q, value).map_err(|e| format!("{name} = {text}: {e}"))?;
+            }
+            // an enum parameter by name goes through its key (the enums read every spelling)
+            None if v.ty == VarType::Integer => q
+                .set(key, toml::Value::String(text.to_string()))
+                .map_err(|e| format!("{name} = {text}: {e}"))?,
+            None => {
+                return Err(format!(
+                    "{name} = {text:?}: expected {} in {}",
+                    match v.ty {
+                        VarType::Real => "a number",
+                        _ => "true or false",
+                    },
+                    with_unit("", v.unit).trim()
+                ))
+            }
+        }
+        q.validate().map_err(|e| format!("{name} = {text}: {e}"))?;
+        *p = q;
+        Ok(())
+    })())
+}
 
 /// The variable with value reference `vr`, if any.
 #[inline]
@@ -243,15 +292,17 @@ mod tests {
         }
     }
 
-    /// Setting each parameter to its start value through its key is accepted and reads back.
+    /// Setting each parameter to its start value through its setter is accepted, validates and
+    /// reads back; a value set through the setter is the value its TOML key reads.
     #[test]
-    fn parameter_keys_round_trip() {
+    fn parameter_setters_round_trip() {
         for v in VARIABLES.iter() {
-            if let Access::Param { key, conv, get } = v.access {
+            if let Access::Param { key, get, set } = v.access {
                 let mut p = Params::default();
                 let start = v.start.unwrap();
-                p.set(key, to_param_value(conv, start).unwrap())
-                    .unwrap_or_else(|e| panic!("{}: {e}", v.name));
+                set(&mut p, start).unwrap_or_else(|e| panic!("{}: {e}", v.name));
+                p.validate().unwrap_or_else(|e| panic!("{}: {e}", v.name));
+                assert!(Params::keys().iter().any(|k| k == key), "{key}");
                 match (get(&p), start) {
                     (Value::Real(a), Value::Real(b)) => {
                         assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-300))
@@ -260,6 +311,115 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// One source for the ranges: every numeric parameter declares min and max, and they are the
+    /// range `Params::validate` enforces on its key (m/s ↔ km/h for `v0`); the enum parameters
+    /// declare exactly their code range. Checked both on the tables and by setting each bound and
+    /// just past it through the setter: the bounds are accepted (unless a cross-field rule of
+    /// the default set forbids it), the values past them refused.
+    #[test]
+    fn declared_ranges_are_the_enforced_ranges() {
+        use crate::params::validate::range_of;
+        let envelope = [
+            "T_md",
+            "lash_hold_torque",
+            "motor_peak_torque",
+            "motor_peak_regen_torque",
+        ];
+        let mut n = 0;
+        for v in VARIABLES.iter() {
+            let Access::Param { key, set, .. } = v.access else {
+                continue;
+            };
+            if v.ty == VarType::Boolean {
+                continue;
+            }
+            n += 1;
+            let (lo, hi) = (v.min.expect("min"), v.max.expect("max"));
+            let r = range_of(key).unwrap_or_else(|| panic!("{}: no range for {key}", v.name));
+            let scale = if key == "initial_speed_kmh" { 3.6 } else { 1.0 };
+            assert_eq!(
+                (r.lo, r.hi, r.lo_open),
+                (lo * scale, hi * scale, false),
+                "{}",
+                v.name
+            );
+            let value = |x: f64| match v.ty {
+                VarType::Integer => Value::Integer(x as i32),
+                _ => Value::Real(x),
+            };
+            let try_set = |x: f64| {
+                let mut p = Params::default();
+                set(&mut p, value(x)).map_err(|e| e.to_string())?;
+                p.validate().map_err(|e| e.to_string())
+            };
+            for b in [lo, hi] {
+                match try_set(b) {
+                    Ok(()) => {}
+                    Err(e) if envelope.contains(&v.name) && e.contains("envelope") => {}
+                    Err(e) => panic!("{} = {b} (a declared bound) refused: {e}", v.name),
+                }
+            }
+            let step = |x: f64| match v.ty {
+                VarType::Integer => 1.0,
+                _ => (x.abs() * 1e-9).max(1e-12),
+            };
+            for b in [lo - step(lo), hi + step(hi)] {
+                let e = try_set(b).expect_err(&format!("{} = {b} (past a bound) accepted", v.name));
+                assert!(e.contains(key) || e.contains("allowed"), "{}: {e}", v.name);
+            }
+        }
+        assert!(n >= 55, "{n} numeric parameters");
+    }
+
+    /// The CLI vocabulary: FMU names beside the keys, codes and names for the enums, plain errors.
+    #[test]
+    fn set_parameter_by_fmu_name() {
+        use crate::params::ShaperKind;
+        let mut p = Params::default();
+        set_parameter_from_str(&mut p, "N", "3").unwrap().unwrap();
+        assert_eq!(p.n_planets, 3);
+        set_parameter_from_str(&mut p, "tsrbm_dt", "0.12")
+            .unwrap()
+            .unwrap();
+        assert_eq!(p.ts_delta_t_s, 0.12);
+        set_parameter_from_str(&mut p, "shaper", "1")
+            .unwrap()
+            .unwrap();
+        assert_eq!(p.shaper, ShaperKind::Tsrbm);
+        set_parameter_from_str(&mut p, "shaper", "two-stage")
+            .unwrap()
+            .unwrap();
+        assert_eq!(p.shaper, ShaperKind::TwoStage);
+        set_parameter_from_str(&mut p, "v0", "25").unwrap().unwrap();
+        assert_eq!(p.initial_speed_kmh, 25.0 * 3.6);
+        set_parameter_from_str(&mut p, "hydraulic_fill", "true")
+            .unwrap()
+            .unwrap();
+        assert!(p.hydraulic_fill);
+        let before = p.clone();
+        for (n, t, want) in [
+            ("N", "9", "N = 9 is outside [1, 8]"),
+            (
+                "vehicle_mass",
+                "1e30",
+                "vehicle_mass = 1e30 kg is outside [100, 100000] kg",
+            ),
+            ("shaper", "fast", "allowed 0 = conventional, 1 = tsrbm"),
+            ("shaper", "6", "shaper = 6 is outside [0, 5]"),
+            ("tsrbm_dt", "soon", "expected a number in s"),
+        ] {
+            let e = set_parameter_from_str(&mut p, n, t).unwrap().unwrap_err();
+            assert!(e.contains(want), "{n}={t}: {e}");
+            assert!(!e.contains("variant") && !e.contains("invalid type"), "{e}");
+        }
+        assert_eq!(p, before, "a refused value leaves the set unchanged");
+        assert!(set_parameter_from_str(&mut p, "n_planets", "3").is_none());
+        assert!(
+            set_parameter_from_str(&mut p, "v", "3").is_none(),
+            "an output"
+        );
     }
 
     #[test]

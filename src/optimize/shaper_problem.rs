@@ -13,6 +13,7 @@
 use super::{Evaluation, Problem};
 use crate::metrics::{self, Metrics};
 use crate::model::{Layout, Model};
+use crate::params::validate::range_of;
 use crate::params::{CubicForm, ParamError, Params, ShaperKind};
 use crate::sim::{Outputs, SimError, SimState, Simulation, SolverSettings};
 use serde::{Deserialize, Serialize};
@@ -23,7 +24,7 @@ pub const METRIC_DT: f64 = 1e-5;
 /// One decision variable: a parameter key and its box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Var {
-    /// Parameter key (src/params.rs).
+    /// Parameter key (src/params/mod.rs).
     pub key: String,
     /// Lower bound.
     pub lo: f64,
@@ -82,8 +83,10 @@ pub type CandidateMetrics = Option<Metrics>;
 pub struct ShaperProblem {
     /// Base parameters (the shaper kind and its fixed options set; decision keys overwritten).
     pub base: Params,
-    /// Decision variables.
+    /// Decision variables (fixed at [`ShaperProblem::new`], which resolves their keys).
     pub vars: Vec<Var>,
+    /// The typed field writer of each decision variable, resolved from its key once.
+    setters: Vec<fn(&mut Params, f64) -> Result<(), String>>,
     /// Screening solver settings.
     pub settings: SolverSettings,
     /// Objective set.
@@ -118,6 +121,17 @@ impl ShaperProblem {
             base.ts_form = CubicForm::Hermite;
         }
         base.validate()?;
+        let setters = vars
+            .iter()
+            .map(|v| {
+                range_of(&v.key)
+                    .map(|r| r.set)
+                    .ok_or_else(|| ParamError::UnknownKey {
+                        key: v.key.clone(),
+                        near: Vec::new(),
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let settings = SolverSettings::with_rtol(&base, rtol);
         let mut conv = base.clone();
         conv.shaper = ShaperKind::Conventional;
@@ -133,6 +147,7 @@ impl ShaperProblem {
         let mut p = ShaperProblem {
             base,
             vars,
+            setters,
             settings,
             objectives,
             min_energy_frac,
@@ -147,12 +162,17 @@ impl ShaperProblem {
         Ok(p)
     }
 
-    /// The candidate's parameters: the base with the decision keys set.
+    /// The candidate's parameters: the base with the decision keys set (typed field writes),
+    /// then validated.
     pub fn params_for(&self, x: &[f64]) -> Result<Params, ParamError> {
         let mut p = self.base.clone();
-        for (v, &xi) in self.vars.iter().zip(x) {
-            p.set(&v.key, toml::Value::Float(xi))?;
+        for ((v, set), &xi) in self.vars.iter().zip(&self.setters).zip(x) {
+            set(&mut p, xi).map_err(|message| ParamError::BadValue {
+                key: v.key.clone(),
+                message,
+            })?;
         }
+        p.validate()?;
         Ok(p)
     }
 

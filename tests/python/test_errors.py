@@ -133,6 +133,52 @@ def test_v0_not_finite(slave, value):
     assert_logged(slave, r"\bv0\b")
 
 
+@pytest.mark.parametrize("name, value, message", [
+    ("vehicle_mass", 1e30, "vehicle_mass = 1e30 kg is outside [100, 100000] kg"),
+    ("vehicle_mass", 50.0, "vehicle_mass = 50 kg is outside [100, 100000] kg"),
+    ("frontal_area", 25.0, "frontal_area = 25 m2 is outside [0, 20] m2"),
+    ("v0", 0.0, "v0 = 0 m/s is outside [0.1, 83.33333333333333] m/s"),
+    ("tsrbm_dt", 0.0, "tsrbm_dt = 0 s is outside [0.001, 5] s"),
+    ("N", 9, "N = 9 is outside [1, 8]"),
+])
+def test_parameter_past_its_declared_range(slave, model_description, name, value, message):
+    """Each parameter's min/max in modelDescription.xml is the range the FMU enforces: a value
+    past it is refused with the variable, value, unit and range named."""
+    v = next(x for x in model_description.modelVariables if x.name == name)
+    lo, hi = float(v.min), float(v.max)
+    assert not lo <= value <= hi, f"{name} = {value} inside the declared [{lo}, {hi}]"
+    with pytest.raises(FMICallException) as ei:
+        slave.set(**{name: value})
+    expect_status(ei)
+    assert_logged(slave, re.escape(message))
+
+
+def test_every_numeric_parameter_declares_min_and_max(model_description):
+    missing = [v.name for v in model_description.modelVariables
+               if v.causality == "parameter" and v.type in ("Real", "Integer")
+               and (v.min is None or v.max is None)]
+    assert not missing, f"parameters without a declared min/max: {missing}"
+
+
+def test_declared_bounds_are_accepted(model_description, unzipdir):
+    """Setting a parameter to its declared min or max is accepted (except where the default
+    motor envelope forbids it: T_md, lash_hold_torque and the envelope itself)."""
+    envelope = {"T_md", "lash_hold_torque", "motor_peak_torque", "motor_peak_regen_torque"}
+    refused = []
+    for v in model_description.modelVariables:
+        if v.causality != "parameter" or v.type not in ("Real", "Integer") or v.name in envelope:
+            continue
+        for b in (v.min, v.max):
+            s = Slave(model_description, unzipdir)
+            try:
+                s.set(**{v.name: float(b)})
+            except FMICallException:
+                refused.append((v.name, b, s.error_text()))
+            finally:
+                s.free()
+    assert not refused, f"declared bounds refused: {refused}"
+
+
 # ------------------------------------------------------------------ unknown value reference
 def test_unknown_value_reference_get(slave):
     slave.init(stop_time=0.1)
