@@ -35,6 +35,8 @@ fn set_accepts_keys_fmu_names_codes_and_spellings() {
         "tsrbm_dt=0.09",
         "ts_delta_t_s=0.09",
         "v0=20",
+        "v0=0.25",
+        "initial_speed_kmh=0.9",
         "distribution_case=Hd_BD",
         "distribution_case=hd-bd",
         "distribution_case=Hd-BD",
@@ -64,7 +66,10 @@ fn set_errors_are_plain_words_with_the_allowed_values() {
             "vehicle_mass_kg=1e30",
             "vehicle_mass_kg` = 1e30 kg is out of range: allowed 100..100000 kg",
         ),
-        ("v0=0", "v0 = 0 m/s is outside [0.1, 83.33333333333333] m/s"),
+        (
+            "v0=0",
+            "v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s",
+        ),
         (
             "shaper=fast",
             "allowed 0 = conventional, 1 = tsrbm, 2 = rate_limit",

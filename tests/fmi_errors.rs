@@ -149,7 +149,7 @@ const CASES: &[Case] = &[
         name: "v0 = 0 (below the declared min, launch from rest)",
         run: |f| f.set_real(vr::V0, 0.0),
         status: ERROR,
-        needle: Some("v0 = 0 m/s is outside [0.1, 83.33333333333333] m/s"),
+        needle: Some("v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s"),
     },
     Case {
         name: "T_md inside the declared range but outside the motor envelope",

@@ -11,7 +11,6 @@
 //! * [`validate`]: the range table (the FMU parameters' ranges are generated from
 //!   `modelDescription/variables.toml`) and the cross-field rules;
 //! * [`file`]: TOML files, set-by-key for the CLI and TOML overrides, near-key hints.
-// 500 lines: most of it is the 115-field struct with one doc line per field.
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -137,7 +137,7 @@ def test_v0_not_finite(slave, value):
     ("vehicle_mass", 1e30, "vehicle_mass = 1e30 kg is outside [100, 100000] kg"),
     ("vehicle_mass", 50.0, "vehicle_mass = 50 kg is outside [100, 100000] kg"),
     ("frontal_area", 25.0, "frontal_area = 25 m2 is outside [0, 20] m2"),
-    ("v0", 0.0, "v0 = 0 m/s is outside [0.1, 83.33333333333333] m/s"),
+    ("v0", 0.0, "v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s"),
     ("tsrbm_dt", 0.0, "tsrbm_dt = 0 s is outside [0.001, 5] s"),
     ("N", 9, "N = 9 is outside [1, 8]"),
 ])
