@@ -65,6 +65,17 @@ def test_initial_speed(sim):
     assert res["v"][-1] == pytest.approx(v0, abs=0.05)
 
 
+@pytest.mark.parametrize("bound", ["min", "max"])
+def test_initial_speed_at_its_declared_bounds(sim, model_description, bound):
+    """v0 at the declared min (0.25 m/s; v0 = 0, a launch from rest, is outside the range) and
+    max (300 km/h) is accepted and starts the vehicle there."""
+    v = next(x for x in model_description.modelVariables if x.name == "v0")
+    v0 = float(getattr(v, bound))
+    res = sim({"v0": v0}, 0.01, DT, ["v", "v_ref"])
+    assert res["v"][0] == pytest.approx(v0, rel=1e-3, abs=1e-4)
+    assert np.all(np.isfinite(res["v"]))
+
+
 @pytest.mark.parametrize("dist", [1, 2, 3])
 def test_distribution_sets_the_electric_share(sim, consts, dist):
     """T_m(0.55) = -share F_xF r_w / 12.1246 with F_xF = 0.35 m g (L_R + 0.35 h_g)/L and
