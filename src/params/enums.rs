@@ -1,4 +1,4 @@
-//! The parameter enums and their codes, each defined once by [`codes!`]: the FMI integer code, the
+//! The parameter enums and their codes, each defined once by `codes!`: the FMI integer code, the
 //! TOML/CLI name and the documentation line of every variant. The FMU (`fmi2/vars.rs`, through
 //! [`IntCode`]), the TOML files (serde), the CLI (`--shaper`, `--set shaper=…`) and the generated
 //! docs all read these tables.
