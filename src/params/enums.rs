@@ -11,7 +11,7 @@ fn norm(s: &str) -> String {
     s.trim().to_ascii_lowercase().replace('-', "_")
 }
 
-/// An integer-coded FMU parameter: an enum of [`codes!`] or a plain count (`u32`).
+/// An integer-coded FMU parameter: an enum of `codes!` or a plain count (`u32`).
 pub trait IntCode: Sized {
     /// The FMU integer of the value.
     fn to_code(&self) -> i32;
