@@ -2,7 +2,8 @@
 //! `--pareto`; the runs and reports are [`pgep::app::optimum_report`]'s.
 
 use crate::progress::Progress;
-use crate::{ParamArgs, ShaperArg};
+use crate::{parse_shaper, ParamArgs};
+use pgep::params::ShaperKind;
 use pgep::app::optimum_report::{self, OptimizeOptions};
 use pgep::app::{write_file, AppError};
 use pgep::optimize::{
@@ -19,9 +20,9 @@ use std::path::PathBuf;
 pub struct OptimizeArgs {
     #[command(flatten)]
     p: ParamArgs,
-    /// Shaper whose parameter box is searched.
-    #[arg(long, value_enum, default_value = "tsrbm")]
-    shaper: ShaperArg,
+    /// Shaper whose parameter box is searched (names and codes as for `simulate --shaper`).
+    #[arg(long, value_parser = parse_shaper, default_value = "tsrbm")]
+    shaper: ShaperKind,
     /// Decision variable KEY=LO:HI (repeatable; replaces the shaper's default box).
     #[arg(long = "var", value_name = "KEY=LO:HI")]
     vars: Vec<String>,
@@ -69,7 +70,7 @@ pub struct OptimizeArgs {
 /// Runs `pgep optimize`: writes the JSON report (and the front CSV) and prints a summary.
 pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
     let mut params = a.p.load().map_err(AppError::Usage)?;
-    params.shaper = a.shaper.kind();
+    params.shaper = a.shaper;
     if a.hydraulic_fill {
         params.hydraulic_fill = true;
     }
