@@ -148,3 +148,39 @@ fn low_speed_step_is_bounded_by_the_budget() {
     assert_eq!(gs, OK);
     assert!(v[0].is_finite());
 }
+
+/// The work budget is the parameter `max_solver_steps_per_call` (default = STEP_BUDGET): with a
+/// budget of 1000 steps a 0.1 s step of the standard scenario (about 7000 steps) is cut short
+/// with fmi2Discard, and the instance answers at the reached time.
+#[test]
+fn the_work_budget_is_a_parameter() {
+    assert_eq!(
+        u64::from(pgep::params::Params::reference().solver_max_steps_per_call),
+        STEP_BUDGET
+    );
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "budget");
+    assert_eq!(
+        f.debug_logging(true, &["logSolver", "logStatusDiscard"]),
+        OK
+    );
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.set_int(vr::MAX_SOLVER_STEPS_PER_CALL, 1000), OK);
+    assert_eq!(f.exit(), OK);
+    assert_eq!(f.step(0.0, 0.1), DISCARD);
+    assert!(steps_of_last_step(&f) <= 1000);
+    let (_, t) = f.last_successful_time();
+    assert!(t > 0.0 && t < 0.1, "reached {t}");
+    assert!(f
+        .msgs()
+        .iter()
+        .any(|m| m.status == DISCARD && m.message.contains("1000 integrator steps")));
+    // below the declared minimum: refused, naming the parameter
+    let g = Fmu::new(&fmi, "budget too small");
+    assert_eq!(g.set_int(vr::MAX_SOLVER_STEPS_PER_CALL, 999), ERROR);
+    assert!(g
+        .errors()
+        .iter()
+        .any(|m| m.message.contains("max_solver_steps_per_call")));
+}

@@ -392,10 +392,12 @@ pub const N_INPUTS: usize = 3;
 /// integration.
 pub const TIME_HORIZON_S: f64 = 1e6;
 
-/// Work budget of one FMI call that integrates (fmi2DoStep, fmi2ExitInitializationMode with
-/// startTime > 0, a getter that builds the simulation): at most this many integrator steps
-/// (accepted + rejected), about 0.3–0.6 s of CPU and, at the default tolerance, about 2.5 s
-/// of the standard scenario. A step that needs more returns fmi2Discard at the reached time.
+/// Default work budget of one FMI call that integrates (fmi2DoStep, fmi2ExitInitializationMode
+/// with startTime > 0, a getter that builds the simulation): the parameter
+/// `max_solver_steps_per_call` (Params::solver_max_steps_per_call), at most this many
+/// integrator steps (accepted + rejected), about 0.3–0.6 s of CPU and, at the default tolerance,
+/// about 2.5 s of the standard scenario. A step that needs more returns fmi2Discard at the
+/// reached time.
 pub const STEP_BUDGET: u64 = 200_000;
 
 fn input_starts() -> [f64; N_INPUTS] {
@@ -748,7 +750,7 @@ impl Instance {
             let mut sim = Simulation::with_settings(&params, self.settings()).map_err(|e| {
                 Fail::error(format!("cannot build the model from the parameters: {e}"))
             })?;
-            let budget = STEP_BUDGET;
+            let budget = u64::from(self.params.solver_max_steps_per_call);
             sim.set_step_budget(Some(budget))
                 .map_err(|e| Fail::error(format!("work budget: {e}")))?;
             if self.start_time > 0.0 {

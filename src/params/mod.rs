@@ -205,6 +205,11 @@ pub struct Params {
     pub solver_rtol: f64,
     pub solver_atol_angle_rad: f64,
     pub solver_atol_rate_rad_per_s: f64,
+    /// Work budget of one FMI call that integrates [integrator steps, accepted + rejected]
+    /// (`max_solver_steps_per_call`; the library's own runs are unbounded unless
+    /// [`crate::sim::Simulation::set_step_budget`] is called).
+    #[serde(default = "d_max_steps_per_call")]
+    pub solver_max_steps_per_call: u32,
     pub max_step_mesh_fraction: f64,
     // ---- wheel-side compliance (§15.3)
     #[serde(default)]
@@ -324,6 +329,9 @@ fn d_hold_torque() -> f64 {
 }
 fn d_lash_delay() -> f64 {
     0.010
+}
+fn d_max_steps_per_call() -> u32 {
+    200_000
 }
 fn d_lash_detection() -> LashDetection {
     LashDetection::Model

@@ -3,7 +3,6 @@
 
 use crate::progress::Progress;
 use crate::{parse_shaper, ParamArgs};
-use pgep::params::ShaperKind;
 use pgep::app::optimum_report::{self, OptimizeOptions};
 use pgep::app::{write_file, AppError};
 use pgep::optimize::{
@@ -13,6 +12,7 @@ use pgep::optimize::{
     shaper_problem::{default_space, Var},
 };
 use pgep::params::Params;
+use pgep::params::ShaperKind;
 use std::path::PathBuf;
 
 /// Arguments of `pgep optimize`.
