@@ -43,19 +43,12 @@ use std::ptr::{null, null_mut};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Generate the cases that hang (or take seconds) before the lead's fix on main (a documented
-/// time horizon of 1e6 s and the per-call work budget `max_solver_steps_per_call`):
+/// Generate the cases that used to hang (fixed by the FMU's time horizon
+/// `TIME_HORIZON_S` and the per-call work budget `STEP_BUDGET` of src/fmi2/instance.rs):
 /// fmi2DoStep with h = 1e20/1e300/DBL_MAX and no stop time, startTime/stopTime = 1e20, and
-/// v0 (or v_body with vehicle_coupling) in 0..0.5 m/s. Off in this branch so the CI batch
-/// passes; the lead switches it on with the fix (the expectations below are the fixed
-/// behaviour: fmi2Error naming the horizon, bounded steps).
-const GENERATE_KNOWN_HANGS: bool = false;
-/// Enables the three regression tests of the known hangs (a), (b), (c) below (same fix).
-const KNOWN_HANGS_FIXED: bool = false;
-/// A fixed issue must answer well under a second; the bound is generous for a loaded machine.
-const REGRESSION_BOUND: Duration = Duration::from_secs(2);
-/// Text of the horizon refusal (the fix names the horizon in its fmi2Error message).
-const HORIZON_NEEDLE: &str = "horizon";
+/// v0 (or v_body with vehicle_coupling) in 0..0.5 m/s. The expectations are the fixed
+/// behaviour: fmi2Error naming the horizon, steps bounded by the budget.
+const GENERATE_KNOWN_HANGS: bool = true;
 
 /// Base seed of the CI batch.
 const CI_SEED: u64 = 0x5047_4550_f022_0013;
@@ -2008,116 +2001,5 @@ fn state_table_spot_checks() {
 
 // ------------------------------------------------------------ regressions of known hangs
 
-/// Runs `body` on a worker thread; fails when it does not finish within `limit`.
-fn bounded(what: &str, limit: Duration, body: impl FnOnce() + Send + 'static) {
-    let t0 = Instant::now();
-    let h = std::thread::spawn(body);
-    while !h.is_finished() {
-        assert!(
-            t0.elapsed() < limit.max(HANG_LIMIT),
-            "{what}: no answer within {:?}",
-            limit.max(HANG_LIMIT)
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    if let Err(p) = h.join() {
-        std::panic::resume_unwind(p);
-    }
-    let dt = t0.elapsed();
-    println!("{what}: {:.1} ms", dt.as_secs_f64() * 1e3);
-    assert!(dt < limit, "{what}: took {dt:?} (bound {limit:?})");
-}
-
-/// Known hang (a): fmi2DoStep(0, h) with a huge h and no stop time is refused at once
-/// (the time horizon), and the instance resets.
-#[test]
-fn huge_step_without_stop_time_is_refused_at_once() {
-    if !KNOWN_HANGS_FIXED {
-        println!("skipped until the time horizon lands (KNOWN_HANGS_FIXED)");
-        return;
-    }
-    for h in [1e20, 1e300, f64::MAX] {
-        bounded(
-            &format!("fmi2DoStep(0, {h})"),
-            REGRESSION_BOUND,
-            move || {
-                let fmi = Fmi::load();
-                let f = Fmu::new(&fmi, "a");
-                f.init(None);
-                assert_eq!(f.step(0.0, h), ERROR);
-                assert!(
-                    f.errors()
-                        .iter()
-                        .any(|m| m.message.contains(HORIZON_NEEDLE)),
-                    "{:?}",
-                    f.errors()
-                );
-                assert_eq!(f.reset(), OK);
-            },
-        );
-    }
-}
-
-/// Known hang (b): startTime = 1e20 is refused (at fmi2SetupExperiment or at
-/// fmi2ExitInitializationMode), and neither that nor fmi2GetReal after the error integrates.
-#[test]
-fn start_time_beyond_the_horizon_is_refused_at_once() {
-    if !KNOWN_HANGS_FIXED {
-        println!("skipped until the time horizon lands (KNOWN_HANGS_FIXED)");
-        return;
-    }
-    bounded(
-        "fmi2SetupExperiment(startTime = 1e20)",
-        REGRESSION_BOUND,
-        || {
-            let fmi = Fmi::load();
-            let f = Fmu::new(&fmi, "b");
-            let s = f.setup_tol(1e-6, 1e20, None);
-            if s == OK {
-                assert_eq!(f.enter(), OK);
-                assert_eq!(f.exit(), ERROR);
-            } else {
-                assert_eq!(s, ERROR);
-            }
-            assert!(
-                f.errors()
-                    .iter()
-                    .any(|m| m.message.contains(HORIZON_NEEDLE)),
-                "{:?}",
-                f.errors()
-            );
-            let (g, _) = f.get_reals(&[vr::V]);
-            assert_ne!(g, FATAL);
-            assert_eq!(f.reset(), OK);
-        },
-    );
-}
-
-/// Known hang (c): a low initial speed (event chatter) makes fmi2DoStep(0, 0.01) either finish
-/// or stop at the work budget with fmi2Discard, within the bound.
-#[test]
-fn low_initial_speed_step_is_bounded() {
-    if !KNOWN_HANGS_FIXED {
-        println!("skipped until the per-call work budget lands (KNOWN_HANGS_FIXED)");
-        return;
-    }
-    for v0 in [0.05, 0.2, 0.5] {
-        bounded(
-            &format!("v0 = {v0}: fmi2DoStep(0, 0.01)"),
-            REGRESSION_BOUND,
-            move || {
-                let fmi = Fmi::load();
-                let f = Fmu::new(&fmi, "c");
-                assert_eq!(f.set_real(vr::V0, v0), OK);
-                f.init(None);
-                let s = f.step(0.0, 0.01);
-                assert!(s == OK || s == DISCARD, "status {s}: {:?}", f.errors());
-                if s == DISCARD {
-                    let (st, t) = f.last_successful_time();
-                    assert_eq!(st, OK);
-                    assert!((0.0..0.01).contains(&t), "fmi2LastSuccessfulTime = {t}");
-                }
-            },
-        );
-    }
-}
+// The three reproducers of the hangs (huge h, huge startTime, low-speed chatter) are plain
+// regression tests in tests/fmi_bounds.rs, which bound their work by steps, not by time.
