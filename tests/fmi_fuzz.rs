@@ -446,7 +446,7 @@ fn vars() -> Vars {
             Causality::Output => v.outputs.push(x.vr),
         }
     }
-    for u in [0, 18, 99, 299, 303, 999_999, u32::MAX] {
+    for u in [0, 19, 99, 299, 303, 999_999, u32::MAX] {
         assert!(VARIABLES.iter().all(|x| x.vr != u), "vr {u} exists");
         v.unknown.push(u);
     }
@@ -590,8 +590,17 @@ fn gen_set<'w>(rng: &mut Rng, v: &Vars, m: &Meta, ty: usize) -> Call<'w> {
             let &&(vr, t, min, max, start) = &params[rng.below(params.len())];
             if rng.chance(0.9) {
                 let (x, e) = if GENERATE_KNOWN_HANGS && vr == vr::V0 && rng.chance(0.3) {
-                    // known hang (c): event chatter at low initial speed
-                    (rng.pick(&[0.0, 0.05, 0.2, 0.5]), Expect::Ok)
+                    // known hang (c): event chatter at low initial speed; below the declared
+                    // minimum the value is refused
+                    let x = rng.pick(&[0.0, 0.05, 0.2, 0.25, 0.3, 0.5]);
+                    (
+                        x,
+                        if min.is_some_and(|lo| x < lo) {
+                            Expect::Error
+                        } else {
+                            Expect::Ok
+                        },
+                    )
                 } else {
                     valid_param(rng, t, min, max, start)
                 };

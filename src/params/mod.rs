@@ -455,7 +455,7 @@ mod tests {
         a.sort();
         b.sort();
         assert_eq!(a, b);
-        assert_eq!(keys.len(), 111);
+        assert_eq!(keys.len(), 112);
     }
 
     #[test]
