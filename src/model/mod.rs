@@ -12,8 +12,8 @@
 //! the rigid-reference wheel speed ω_ref, the external work W, (the lagged motor torque when
 //! `motor_torque_lag_s` > 0), and for §15 the body speed ω_v and the tyre deflection u.
 //!
-//! Files: [`layout`] (state index map), [`rhs`] (the right-hand side and the runtime state it
-//! reads), [`init`] (initial state, energy, tolerances), [`outputs`] (one output struct),
+//! Files: [`layout`] (state index map), [`rhs`] (the right-hand side), [`run_state`] (the
+//! runtime state it reads), [`init`] (initial state, energy, tolerances), [`outputs`] (one output struct),
 //! [`gear`] (geometry, ISO 6336 stiffness, harmonics), [`vehicle`] (resistance, braking
 //! split), [`modes`] (modal analysis). A [`Model`] is immutable once built: the runtime state
 //! (outside inputs, the shaper's discrete state) is owned by [`crate::sim::Simulation`].
@@ -24,11 +24,13 @@ pub mod layout;
 pub mod modes;
 pub mod outputs;
 pub mod rhs;
+pub mod run_state;
 pub mod vehicle;
 
 pub use layout::{Compliance, Layout};
 pub use outputs::Outputs;
-pub use rhs::{RunState, Segment};
+pub use rhs::Segment;
+pub use run_state::RunState;
 
 use crate::params::{ParamError, Params, ShaperKind};
 use crate::shaper::Shaper;

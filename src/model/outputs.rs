@@ -2,7 +2,7 @@
 //! FMU outputs and the metrics, filled by the right-hand side and completed here.
 
 use super::layout::Layout;
-use super::rhs::RunState;
+use super::run_state::RunState;
 use super::vehicle::Braking;
 use super::{Model, MAX_PLANETS};
 

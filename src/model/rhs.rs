@@ -8,34 +8,12 @@
 use super::gear::sin_cos_cycles;
 use super::layout::Layout;
 use super::outputs::Outputs;
+use super::run_state::RunState;
 use super::vehicle::Braking;
 use super::{Model, MAX_HARMONICS};
-use crate::inputs::Inputs;
-use crate::shaper::{DiscreteState, Shaper, Signals};
+use crate::shaper::{Shaper, Signals};
 use crate::solver::OdeSystem;
 use std::f64::consts::PI;
-
-/// The runtime state the right-hand side reads beside the constant [`Model`]: the outside
-/// inputs in force and the discrete state of a stateful shaper. Owned by
-/// [`crate::sim::Simulation`] and fixed over an integration segment.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct RunState {
-    /// Outside inputs in force (src/inputs.rs); `None` entries = the internal scenario.
-    pub inputs: Inputs,
-    /// Discrete state of a stateful shaper; `None` for the stateless shapers.
-    pub shaper: Option<DiscreteState>,
-}
-
-impl RunState {
-    /// The state at the start of a run of `model`: no outside inputs, the shaper's initial
-    /// discrete state.
-    pub fn initial(model: &Model) -> Self {
-        RunState {
-            inputs: Inputs::default(),
-            shaper: model.shaper.initial_state(),
-        }
-    }
-}
 
 /// Dead zone κ(δ) of §4.2 and whether the mesh is in contact.
 #[inline(always)]

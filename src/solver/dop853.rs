@@ -3,7 +3,6 @@
 //! split into its phases (trial step → error test → event scan → accept / reject / retake).
 
 use super::dense::{DenseStep, LazyDense};
-use super::events::StepEvents;
 use super::tableau::{A, B, C, E3, E5};
 use super::{
     check_rtol, ControllerParams, OdeSystem, SolverError, SolverOptions, SolverState, SolverStats,
@@ -117,6 +116,14 @@ impl Controller {
             beta: c.beta,
         }
     }
+}
+
+/// What the event scan of a trial step that passed the error test asks for.
+pub(super) enum StepEvents {
+    /// Keep the step; `Some(k)` if it ends at a root of g_k.
+    Keep(Option<usize>),
+    /// Discard the trial and retake it (`StepLoop::forced` holds the new step).
+    Retake,
 }
 
 /// State of the step loop of one `integrate` call.

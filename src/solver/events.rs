@@ -3,7 +3,7 @@
 //! `Y11`, the root estimate of a rejected step and the post-event (new-side) derivative.
 
 use super::dense::DenseStep;
-use super::dop853::{all_finite, Attempt, Dop853, StepLoop};
+use super::dop853::{all_finite, Attempt, Dop853, StepEvents, StepLoop};
 use super::tableau::B;
 use super::OdeSystem;
 
@@ -127,14 +127,6 @@ pub(super) fn scan_events<S: OdeSystem>(
             }
         }
     }
-}
-
-/// What the event scan of a trial step that passed the error test asks for.
-pub(super) enum StepEvents {
-    /// Keep the step; `Some(k)` if it ends at a root of g_k.
-    Keep(Option<usize>),
-    /// Discard the trial and retake it (`StepLoop::forced` holds the new step).
-    Retake,
 }
 
 impl Dop853 {

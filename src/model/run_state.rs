@@ -1,0 +1,29 @@
+//! The runtime state of a simulation that the constant [`Model`] reads: the outside inputs in
+//! force and the discrete state of a stateful shaper. [`crate::sim::Simulation`] owns it and
+//! hands it to the right-hand side ([`super::rhs`]) and the outputs ([`super::outputs`]).
+
+use super::Model;
+use crate::inputs::Inputs;
+use crate::shaper::DiscreteState;
+
+/// The runtime state the right-hand side reads beside the constant [`Model`]: the outside
+/// inputs in force and the discrete state of a stateful shaper. Owned by
+/// [`crate::sim::Simulation`] and fixed over an integration segment.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunState {
+    /// Outside inputs in force (src/inputs.rs); `None` entries = the internal scenario.
+    pub inputs: Inputs,
+    /// Discrete state of a stateful shaper; `None` for the stateless shapers.
+    pub shaper: Option<DiscreteState>,
+}
+
+impl RunState {
+    /// The state at the start of a run of `model`: no outside inputs, the shaper's initial
+    /// discrete state.
+    pub fn initial(model: &Model) -> Self {
+        RunState {
+            inputs: Inputs::default(),
+            shaper: model.shaper.initial_state(),
+        }
+    }
+}
