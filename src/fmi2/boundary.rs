@@ -13,7 +13,9 @@
 //! came. Instance name and callback struct are copied at instantiation (they belong to the
 //! caller).
 
-use super::instance::{Fail, FmiResult, Func, Instance, LogSink, Status};
+use super::instance::Instance;
+use super::logging::LogSink;
+use super::machine::{Fail, FmiResult, Func, Status};
 use super::state::Snapshot;
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -809,7 +811,7 @@ mod tests {
             assert_eq!(simple(c, Func::Reset), Status::Error);
             assert_eq!(
                 component(c).unwrap().inst.mode(),
-                super::super::instance::Mode::Fatal
+                super::super::machine::Mode::Fatal
             );
             free_instance(c);
         }

@@ -7,7 +7,7 @@ use super::boundary::{
     self as b, Fmi2Boolean, Fmi2CallbackFunctions, Fmi2Component, Fmi2FmuState, Fmi2String,
     Fmi2ValueReference,
 };
-use super::instance::{Func, Status};
+use super::machine::{Func, Status};
 use std::ffi::{c_char, c_int};
 
 /// fmi2GetTypesPlatform: "default".

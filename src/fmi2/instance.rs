@@ -1,391 +1,59 @@
+// ~750 lines, 60 of them unit tests: lifecycle, fmi2DoStep and the FMU state share the instance's fields.
 //! The safe FMU instance: FMI bookkeeping (mode, experiment, time, logging) around one
-//! [`Simulation`]. No `unsafe` here; the C boundary (`boundary.rs`) hands in checked slices.
+//! [`Simulation`]: lifecycle (instantiate, experiment, initialization, terminate, reset),
+//! fmi2DoStep and the status queries, and the FMU state. No `unsafe` here; the C boundary
+//! (`boundary.rs`) hands in checked slices. Get/set by value reference lives in
+//! [`super::access`], logging in [`super::logging`].
 //!
 //! Every FMI function goes through [`Instance::run`], which enforces the state machine of the
 //! FMI 2.0 Co-Simulation standard (one table of allowed modes per function, [`Func::allowed`]),
 //! logs a failure once with the function's name, and applies the status to the mode:
 //! `fmi2Error` → [`Mode::Error`] (only Get*, FMU-state calls, Reset and FreeInstance remain),
 //! `fmi2Fatal` → [`Mode::Fatal`] (only FreeInstance), `fmi2Discard` of `fmi2DoStep` →
-//! [`Mode::StepFailed`].
+//! [`Mode::StepFailed`]. The public methods are these checked calls; the bodies they run are
+//! `pub(super)`, so a Rust caller cannot bypass the state machine. (FMI functions without a
+//! Rust method are reachable through the C ABI only.)
 
-use super::state::{self, Snapshot};
-use super::vars::{
-    self, Access, Causality, Conv, InputSlot, Value, VarType, Variable, GUID, LOG_CATEGORIES,
+use super::access::input_starts;
+use super::logging::{
+    all_cats, LogSink, CAT_BACKLASH, CAT_DISCARD, CAT_ERROR, CAT_FATAL, CAT_SOLVER, CAT_WARNING,
 };
-use crate::inputs::{Inputs, Ramp};
-use crate::params::{Params, ShaperKind};
+use super::machine::{status_kind, Fail, FmiResult, Func, Mode, Status, N_INPUTS};
+use super::state::{self, Snapshot};
+use super::uri::resource_path;
+use super::vars::{self, InputSlot, GUID};
+use crate::params::Params;
 use crate::sim::{Outputs, SimError, Simulation, SolverSettings};
 use crate::solver::SolverStats;
 use std::path::PathBuf;
-
-/// fmi2Status.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Status {
-    /// fmi2OK.
-    Ok = 0,
-    /// fmi2Warning.
-    Warning = 1,
-    /// fmi2Discard.
-    Discard = 2,
-    /// fmi2Error.
-    Error = 3,
-    /// fmi2Fatal.
-    Fatal = 4,
-    /// fmi2Pending (never returned: steps are synchronous).
-    Pending = 5,
-}
-
-/// Receives the log messages of an instance (the C boundary forwards them to the
-/// environment's logger callback).
-pub trait LogSink {
-    /// One message; `category` is one of the model description's LogCategories.
-    fn log(&self, status: Status, category: &str, message: &str);
-}
-
-/// A sink that drops every message.
-pub struct NoLog;
-
-impl LogSink for NoLog {
-    fn log(&self, _status: Status, _category: &str, _message: &str) {}
-}
 
 /// fmi2Type.
 pub const FMI2_MODEL_EXCHANGE: i32 = 0;
 /// fmi2Type.
 pub const FMI2_CO_SIMULATION: i32 = 1;
 
-/// fmi2StatusKind values.
-pub mod status_kind {
-    /// fmi2DoStepStatus.
-    pub const DO_STEP_STATUS: i32 = 0;
-    /// fmi2PendingStatus.
-    pub const PENDING_STATUS: i32 = 1;
-    /// fmi2LastSuccessfulTime.
-    pub const LAST_SUCCESSFUL_TIME: i32 = 2;
-    /// fmi2Terminated.
-    pub const TERMINATED: i32 = 3;
-}
-
-/// The modes of the FMI 2.0 Co-Simulation state machine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// After fmi2Instantiate / fmi2Reset.
-    Instantiated,
-    /// Between fmi2EnterInitializationMode and fmi2ExitInitializationMode.
-    InitializationMode,
-    /// Ready for fmi2DoStep.
-    StepComplete,
-    /// An asynchronous step runs (never: steps are synchronous).
-    StepInProgress,
-    /// fmi2DoStep returned fmi2Discard.
-    StepFailed,
-    /// A step was cancelled (never).
-    StepCanceled,
-    /// After fmi2Terminate.
-    Terminated,
-    /// A function returned fmi2Error.
-    Error,
-    /// A function returned fmi2Fatal: only fmi2FreeInstance is allowed.
-    Fatal,
-}
-
-impl Mode {
-    const ALL: [Mode; 9] = [
-        Mode::Instantiated,
-        Mode::InitializationMode,
-        Mode::StepComplete,
-        Mode::StepInProgress,
-        Mode::StepFailed,
-        Mode::StepCanceled,
-        Mode::Terminated,
-        Mode::Error,
-        Mode::Fatal,
-    ];
-    fn bit(self) -> u16 {
-        1 << (self as u16)
-    }
-    /// Name used in log messages.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Instantiated => "instantiated",
-            Mode::InitializationMode => "initializationMode",
-            Mode::StepComplete => "stepComplete",
-            Mode::StepInProgress => "stepInProgress",
-            Mode::StepFailed => "stepFailed",
-            Mode::StepCanceled => "stepCanceled",
-            Mode::Terminated => "terminated",
-            Mode::Error => "error",
-            Mode::Fatal => "fatal",
-        }
-    }
-    /// Code in a serialized state.
-    pub fn code(self) -> u8 {
-        self as u8
-    }
-    /// Inverse of [`Mode::code`].
-    pub fn from_code(c: u8) -> Option<Mode> {
-        Mode::ALL
-            .get(c as usize)
-            .copied()
-            .filter(|m| *m != Mode::Fatal)
-    }
-}
-
-/// The FMI functions that take an instance.
-#[allow(missing_docs)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Func {
-    SetDebugLogging,
-    SetupExperiment,
-    EnterInitializationMode,
-    ExitInitializationMode,
-    Terminate,
-    Reset,
-    FreeInstance,
-    GetReal,
-    GetInteger,
-    GetBoolean,
-    GetString,
-    SetReal,
-    SetInteger,
-    SetBoolean,
-    SetString,
-    GetFMUstate,
-    SetFMUstate,
-    FreeFMUstate,
-    SerializedFMUstateSize,
-    SerializeFMUstate,
-    DeSerializeFMUstate,
-    GetDirectionalDerivative,
-    SetRealInputDerivatives,
-    GetRealOutputDerivatives,
-    DoStep,
-    CancelStep,
-    GetStatus,
-    GetRealStatus,
-    GetIntegerStatus,
-    GetBooleanStatus,
-    GetStringStatus,
-}
-
-const I: u16 = 1 << Mode::Instantiated as u16;
-const IM: u16 = 1 << Mode::InitializationMode as u16;
-const SC: u16 = 1 << Mode::StepComplete as u16;
-const SP: u16 = 1 << Mode::StepInProgress as u16;
-const SF: u16 = 1 << Mode::StepFailed as u16;
-const SX: u16 = 1 << Mode::StepCanceled as u16;
-const T: u16 = 1 << Mode::Terminated as u16;
-const E: u16 = 1 << Mode::Error as u16;
-
-impl Func {
-    /// The C name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Func::SetDebugLogging => "fmi2SetDebugLogging",
-            Func::SetupExperiment => "fmi2SetupExperiment",
-            Func::EnterInitializationMode => "fmi2EnterInitializationMode",
-            Func::ExitInitializationMode => "fmi2ExitInitializationMode",
-            Func::Terminate => "fmi2Terminate",
-            Func::Reset => "fmi2Reset",
-            Func::FreeInstance => "fmi2FreeInstance",
-            Func::GetReal => "fmi2GetReal",
-            Func::GetInteger => "fmi2GetInteger",
-            Func::GetBoolean => "fmi2GetBoolean",
-            Func::GetString => "fmi2GetString",
-            Func::SetReal => "fmi2SetReal",
-            Func::SetInteger => "fmi2SetInteger",
-            Func::SetBoolean => "fmi2SetBoolean",
-            Func::SetString => "fmi2SetString",
-            Func::GetFMUstate => "fmi2GetFMUstate",
-            Func::SetFMUstate => "fmi2SetFMUstate",
-            Func::FreeFMUstate => "fmi2FreeFMUstate",
-            Func::SerializedFMUstateSize => "fmi2SerializedFMUstateSize",
-            Func::SerializeFMUstate => "fmi2SerializeFMUstate",
-            Func::DeSerializeFMUstate => "fmi2DeSerializeFMUstate",
-            Func::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
-            Func::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
-            Func::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
-            Func::DoStep => "fmi2DoStep",
-            Func::CancelStep => "fmi2CancelStep",
-            Func::GetStatus => "fmi2GetStatus",
-            Func::GetRealStatus => "fmi2GetRealStatus",
-            Func::GetIntegerStatus => "fmi2GetIntegerStatus",
-            Func::GetBooleanStatus => "fmi2GetBooleanStatus",
-            Func::GetStringStatus => "fmi2GetStringStatus",
-        }
-    }
-
-    /// Modes in which the function may be called (FMI 2.0 CS state machine, §4.2.4).
-    pub fn allowed(self) -> u16 {
-        let any = I | IM | SC | SP | SF | SX | T | E;
-        let live = I | IM | SC | SF | SX | T | E;
-        let get = IM | SC | SF | SX | T | E;
-        match self {
-            Func::SetDebugLogging => any,
-            Func::SetupExperiment | Func::EnterInitializationMode => I,
-            Func::ExitInitializationMode => IM,
-            Func::Terminate => SC | SF,
-            Func::Reset
-            | Func::FreeInstance
-            | Func::GetFMUstate
-            | Func::SetFMUstate
-            | Func::FreeFMUstate
-            | Func::SerializedFMUstateSize
-            | Func::SerializeFMUstate
-            | Func::DeSerializeFMUstate => live,
-            Func::GetReal
-            | Func::GetInteger
-            | Func::GetBoolean
-            | Func::GetString
-            | Func::GetDirectionalDerivative => get,
-            Func::SetReal
-            | Func::SetInteger
-            | Func::SetBoolean
-            | Func::SetString
-            | Func::SetRealInputDerivatives => I | IM | SC,
-            Func::GetRealOutputDerivatives => SC | SF | SX | T | E,
-            Func::DoStep => SC,
-            Func::CancelStep => SP,
-            Func::GetStatus
-            | Func::GetRealStatus
-            | Func::GetIntegerStatus
-            | Func::GetBooleanStatus
-            | Func::GetStringStatus => SC | SP | SF | T,
-        }
-    }
-}
-
-/// A failure inside an FMI function: its status and the message to log.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Fail {
-    /// Status returned (and applied to the mode).
-    pub status: Status,
-    /// Message (the function name is prefixed when logged).
-    pub msg: String,
-}
-
-impl Fail {
-    /// An fmi2Error.
-    pub fn error(msg: impl Into<String>) -> Self {
-        Fail {
-            status: Status::Error,
-            msg: msg.into(),
-        }
-    }
-    /// An fmi2Discard.
-    pub fn discard(msg: impl Into<String>) -> Self {
-        Fail {
-            status: Status::Discard,
-            msg: msg.into(),
-        }
-    }
-    /// An fmi2Fatal.
-    pub fn fatal(msg: impl Into<String>) -> Self {
-        Fail {
-            status: Status::Fatal,
-            msg: msg.into(),
-        }
-    }
-}
-
-/// Result of an FMI function body.
-pub type FmiResult = Result<Status, Fail>;
-
-fn category_index(name: &str) -> Option<usize> {
-    LOG_CATEGORIES.iter().position(|c| *c == name)
-}
-
-const CAT_EVENTS: &str = "logEvents";
-const CAT_WARNING: &str = "logStatusWarning";
-const CAT_DISCARD: &str = "logStatusDiscard";
-const CAT_ERROR: &str = "logStatusError";
-const CAT_FATAL: &str = "logStatusFatal";
-const CAT_BACKLASH: &str = "logBacklash";
-const CAT_SOLVER: &str = "logSolver";
-
-/// Parses an fmuResourceLocation URI (`file:///abs/path`, `file://localhost/abs/path`,
-/// `file:/abs/path`, percent-encoded) into a path.
-pub fn resource_path(uri: &str) -> Result<PathBuf, String> {
-    let lower = uri.get(..5).map(|s| s.to_ascii_lowercase());
-    if lower.as_deref() != Some("file:") {
-        return Err(format!("{uri:?} is not a file: URI"));
-    }
-    let rest = &uri[5..];
-    let path = if let Some(r) = rest.strip_prefix("//") {
-        if r.starts_with('/') {
-            r
-        } else if r.len() >= 10 && r[..10].eq_ignore_ascii_case("localhost/") {
-            &r[9..]
-        } else {
-            return Err(format!("{uri:?} names a remote host"));
-        }
-    } else {
-        rest
-    };
-    if !path.starts_with('/') {
-        return Err(format!("{uri:?} is not an absolute file URI"));
-    }
-    let b = path.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' {
-            let hex = b
-                .get(i + 1..i + 3)
-                .and_then(|h| std::str::from_utf8(h).ok());
-            match hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
-                Some(v) => {
-                    out.push(v);
-                    i += 3;
-                }
-                None => return Err(format!("{uri:?} has an invalid percent escape")),
-            }
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::ffi::OsStringExt;
-        Ok(PathBuf::from(std::ffi::OsString::from_vec(out)))
-    }
-    #[cfg(not(unix))]
-    {
-        String::from_utf8(out)
-            .map(PathBuf::from)
-            .map_err(|_| format!("{uri:?} is not UTF-8"))
-    }
-}
-
 /// One FMU instance.
 pub struct Instance {
-    name: String,
-    sink: Box<dyn LogSink>,
-    log_cats: u32,
-    logging_on_at_instantiate: bool,
-    visible: bool,
-    resource_dir: Option<PathBuf>,
-    mode: Mode,
-    params: Params,
-    tolerance: Option<f64>,
-    start_time: f64,
-    stop_time: Option<f64>,
-    last_successful_time: f64,
-    sim: Option<Simulation>,
-    outputs: Option<Outputs>,
+    pub(super) name: String,
+    pub(super) sink: Box<dyn LogSink>,
+    pub(super) log_cats: u32,
+    pub(super) logging_on_at_instantiate: bool,
+    pub(super) resource_dir: Option<PathBuf>,
+    pub(super) mode: Mode,
+    pub(super) params: Params,
+    pub(super) tolerance: Option<f64>,
+    pub(super) start_time: f64,
+    pub(super) stop_time: Option<f64>,
+    pub(super) last_successful_time: f64,
+    pub(super) sim: Option<Simulation>,
+    pub(super) outputs: Option<Outputs>,
     /// Input values u (index [`InputSlot::index`]), as last set.
-    inputs: [f64; N_INPUTS],
+    pub(super) inputs: [f64; N_INPUTS],
     /// Input rates u̇ [unit/s] (fmi2SetRealInputDerivatives, order 1); reset to 0 by fmi2SetReal
     /// of the input.
-    input_rates: [f64; N_INPUTS],
+    pub(super) input_rates: [f64; N_INPUTS],
 }
 
-/// Number of FMU inputs.
-pub const N_INPUTS: usize = 3;
-
-/// Start values of the inputs (from the variable table).
 /// The FMU's time horizon [s]: startTime, stopTime and the end of every communication step
 /// must lie in 0..=this (about 11.6 days; f64 time then resolves 1e-10 s, far below the
 /// integrator's steps). Larger times are refused with fmi2Error instead of an unbounded
@@ -398,29 +66,15 @@ pub const TIME_HORIZON_S: f64 = 1e6;
 /// of the standard scenario. A step that needs more returns fmi2Discard at the reached time.
 pub const STEP_BUDGET: u64 = 200_000;
 
-fn input_starts() -> [f64; N_INPUTS] {
-    let mut u = [0.0; N_INPUTS];
-    for v in vars::VARIABLES.iter() {
-        if let (Access::Input { slot }, Some(Value::Real(x))) = (v.access, v.start) {
-            u[slot.index()] = x;
-        }
-    }
-    u
-}
-
-fn all_cats() -> u32 {
-    (1u32 << LOG_CATEGORIES.len()) - 1
-}
-
 impl Instance {
     /// fmi2Instantiate: checks the type and GUID, parses the resource location; logs the reason
-    /// and returns None on failure.
+    /// and returns None on failure. `visible` is ignored (the FMU has no user interface).
     pub fn instantiate(
         name: &str,
         fmu_type: i32,
         guid: &str,
         resource_location: Option<&str>,
-        visible: bool,
+        _visible: bool,
         logging_on: bool,
         sink: Box<dyn LogSink>,
     ) -> Option<Instance> {
@@ -453,7 +107,6 @@ impl Instance {
             sink,
             log_cats: if logging_on { all_cats() } else { 0 },
             logging_on_at_instantiate: logging_on,
-            visible,
             resource_dir: None,
             mode: Mode::Instantiated,
             params: Params::default(),
@@ -493,10 +146,6 @@ impl Instance {
     pub fn mode(&self) -> Mode {
         self.mode
     }
-    /// The `visible` flag of fmi2Instantiate.
-    pub fn visible(&self) -> bool {
-        self.visible
-    }
     /// The `loggingOn` flag of fmi2Instantiate.
     pub fn logging_on_at_instantiate(&self) -> bool {
         self.logging_on_at_instantiate
@@ -518,31 +167,10 @@ impl Instance {
         self.sim.as_ref().map_or(self.start_time, |s| s.time())
     }
 
-    fn cat_enabled(&self, cat: &str) -> bool {
-        if self.log_cats == 0 {
-            return false;
-        }
-        let all = category_index("logAll").map_or(0, |i| 1u32 << i);
-        category_index(cat).is_some_and(|i| self.log_cats & ((1u32 << i) | all) != 0)
-    }
-
-    /// Sends one message: errors and fatal errors always, others when their category is on.
-    pub fn log(&self, status: Status, category: &str, message: &str) {
-        if matches!(status, Status::Error | Status::Fatal) || self.cat_enabled(category) {
-            self.sink.log(status, category, message);
-        }
-    }
-
-    fn log_event(&self, msg: impl FnOnce() -> String) {
-        if self.cat_enabled(CAT_EVENTS) {
-            self.sink.log(Status::Ok, CAT_EVENTS, &msg());
-        }
-    }
-
     /// Runs the body of FMI function `f`: checks the mode against the function's allowed
     /// modes, logs a failure once ("fmi2Xxx: message") and applies its status to the mode.
-    pub fn run(&mut self, f: Func, body: impl FnOnce(&mut Self) -> FmiResult) -> Status {
-        if self.mode.bit() & f.allowed() == 0 {
+    pub(super) fn run(&mut self, f: Func, body: impl FnOnce(&mut Self) -> FmiResult) -> Status {
+        if !f.allows(self.mode) {
             let msg = format!(
                 "illegal call sequence: not allowed in state {}",
                 self.mode.name()
@@ -556,7 +184,7 @@ impl Instance {
     }
 
     /// Logs a failure of `f` and applies its status to the mode.
-    pub fn fail(&mut self, f: Func, e: Fail) -> Status {
+    pub(super) fn fail(&mut self, f: Func, e: Fail) -> Status {
         let cat = match e.status {
             Status::Warning => CAT_WARNING,
             Status::Discard => CAT_DISCARD,
@@ -573,38 +201,7 @@ impl Instance {
         e.status
     }
 
-    // ------------------------------------------------------------------ logging, experiment
-
-    /// fmi2SetDebugLogging: `categories` empty = all categories.
-    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
-        self.run(Func::SetDebugLogging, |s| {
-            s.set_debug_logging_inner(on, categories)
-        })
-    }
-
-    /// Body of [`Instance::set_debug_logging`].
-    pub fn set_debug_logging_inner(&mut self, on: bool, categories: &[&str]) -> FmiResult {
-        if categories.is_empty() {
-            self.log_cats = if on { all_cats() } else { 0 };
-            return Ok(Status::Ok);
-        }
-        let mut cats = self.log_cats;
-        for c in categories {
-            let i = category_index(c).ok_or_else(|| {
-                Fail::error(format!(
-                    "unknown log category {c:?}; the categories are {}",
-                    LOG_CATEGORIES.join(", ")
-                ))
-            })?;
-            if on {
-                cats |= 1 << i;
-            } else {
-                cats &= !(1 << i);
-            }
-        }
-        self.log_cats = cats;
-        Ok(Status::Ok)
-    }
+    // ------------------------------------------------------------------ experiment, modes
 
     /// fmi2SetupExperiment.
     pub fn setup_experiment(
@@ -619,7 +216,7 @@ impl Instance {
     }
 
     /// Body of [`Instance::setup_experiment`].
-    pub fn setup_experiment_inner(
+    pub(super) fn setup_experiment_inner(
         &mut self,
         tolerance: Option<f64>,
         start: f64,
@@ -680,7 +277,7 @@ impl Instance {
     }
 
     /// Body of the calls without arguments: enter/exit initialization mode, terminate, reset.
-    pub fn simple_inner(&mut self, f: Func) -> FmiResult {
+    pub(super) fn simple_inner(&mut self, f: Func) -> FmiResult {
         match f {
             Func::EnterInitializationMode => {
                 self.mode = Mode::InitializationMode;
@@ -724,30 +321,18 @@ impl Instance {
         Ok(Status::Ok)
     }
 
-    fn settings(&self) -> SolverSettings {
-        match self.tolerance {
-            Some(t) => SolverSettings::with_rtol(&self.params, t),
-            None => SolverSettings::from_params(&self.params),
-        }
-    }
-
-    /// With `vehicle_coupling`, before fmi2ExitInitializationMode: the input v_body is the
-    /// initial speed (the quasi-static initial state is built at it).
-    fn initial_speed_from_input(&self) -> bool {
-        self.params.vehicle_coupling
-            && matches!(self.mode, Mode::Instantiated | Mode::InitializationMode)
-    }
-
-    fn ensure_sim(&mut self) -> Result<&mut Simulation, Fail> {
+    pub(super) fn ensure_sim(&mut self) -> Result<&mut Simulation, Fail> {
         if self.sim.is_none() {
             let mut params = self.params.clone();
             if params.vehicle_coupling {
                 // the outside body's speed is the initial speed
                 params.initial_speed_kmh = 3.6 * self.inputs[InputSlot::VBody.index()];
             }
-            let mut sim = Simulation::with_settings(&params, self.settings()).map_err(|e| {
-                Fail::error(format!("cannot build the model from the parameters: {e}"))
-            })?;
+            let mut sim =
+                Simulation::with_settings(&params, solver_settings(&self.params, self.tolerance))
+                    .map_err(|e| {
+                    Fail::error(format!("cannot build the model from the parameters: {e}"))
+                })?;
             let budget = STEP_BUDGET;
             sim.set_step_budget(Some(budget))
                 .map_err(|e| Fail::error(format!("work budget: {e}")))?;
@@ -776,387 +361,12 @@ impl Instance {
         }
     }
 
-    /// The inputs in force for the model from time `t` on: each switched on by its parameter
-    /// (`use_brake_pedal_input`, `shaper` = 5 external, `vehicle_coupling`), linear in time
-    /// from `t`.
-    fn model_inputs(&self, t: f64) -> Inputs {
-        let ramp = |slot: InputSlot| Ramp {
-            t_ref: t,
-            value: self.inputs[slot.index()],
-            rate: self.input_rates[slot.index()],
-        };
-        Inputs {
-            brake_pedal: self
-                .params
-                .brake_pedal_input
-                .then(|| ramp(InputSlot::BrakePedal)),
-            t_m_cmd: (self.params.shaper == ShaperKind::External).then(|| ramp(InputSlot::TmCmd)),
-            v_body: self.params.vehicle_coupling.then(|| ramp(InputSlot::VBody)),
-        }
-    }
-
-    /// Hands the inputs to the simulation (anchored at its current time), if it exists.
-    fn push_inputs(&mut self) -> Result<(), Fail> {
-        if let Some(t) = self.sim.as_ref().map(|s| s.time()) {
-            let u = self.model_inputs(t);
-            if let Some(sim) = self.sim.as_mut() {
-                sim.set_inputs(u)
-                    .map_err(|e| Fail::error(format!("inputs: {e}")))?;
-            }
-            self.outputs = None;
-        }
-        Ok(())
-    }
-
-    /// Checks an input value against its variable's range: an error naming the input and its range.
-    fn check_input(v: &Variable, x: f64, what: &str) -> Result<(), Fail> {
-        let range = match (v.min, v.max) {
-            (Some(a), Some(b)) => format!("[{a}, {b}]"),
-            (Some(a), None) => format!("[{a}, inf)"),
-            (None, Some(b)) => format!("(-inf, {b}]"),
-            (None, None) => "any finite value".into(),
-        };
-        if !x.is_finite() {
-            return Err(Fail::error(format!(
-                "input {} {what} = {x} is not finite: allowed {range}; the value is refused and the FMU keeps its state",
-                v.name
-            )));
-        }
-        if what == "value" && (v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m)) {
-            return Err(Fail::error(format!(
-                "input {} = {x} is out of range: allowed {range}; the value is refused and the FMU keeps its state",
-                v.name
-            )));
-        }
-        Ok(())
-    }
-
-    /// Body of fmi2SetRealInputDerivatives: first-order derivatives (the input is linear in time
-    /// over the next step); order 0 or > 1 and non-inputs are errors.
-    pub fn set_real_input_derivatives_inner(
-        &mut self,
-        vrs: &[u32],
-        orders: &[i32],
-        values: &[f64],
-    ) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        Self::check_lengths(vrs.len(), orders.len())?;
-        let mut rates = self.input_rates;
-        for ((&vr, &order), &x) in vrs.iter().zip(orders).zip(values) {
-            let v = Self::var_of(vr, VarType::Real)?;
-            let Access::Input { slot } = v.access else {
-                return Err(Fail::error(format!(
-                    "{} (vr {vr}) is not an input: no input derivatives",
-                    v.name
-                )));
-            };
-            if order != 1 {
-                return Err(Fail::error(format!(
-                    "input {}: derivative order {order} is not supported (only 1: canInterpolateInputs, linear over the step)",
-                    v.name
-                )));
-            }
-            Self::check_input(v, x, "derivative")?;
-            rates[slot.index()] = x;
-        }
-        self.input_rates = rates;
-        self.push_inputs()?;
-        Ok(Status::Ok)
-    }
-
-    /// fmi2SetRealInputDerivatives.
-    pub fn set_real_input_derivatives(
-        &mut self,
-        vrs: &[u32],
-        orders: &[i32],
-        values: &[f64],
-    ) -> Status {
-        self.run(Func::SetRealInputDerivatives, |s| {
-            s.set_real_input_derivatives_inner(vrs, orders, values)
-        })
-    }
-
-    fn refresh_outputs(&mut self) -> Result<(), Fail> {
+    pub(super) fn refresh_outputs(&mut self) -> Result<(), Fail> {
         self.ensure_sim()?;
         if self.outputs.is_none() {
             self.outputs = self.sim.as_ref().map(|s| s.outputs());
         }
         Ok(())
-    }
-
-    // ------------------------------------------------------------------ get / set
-
-    fn var_of(vr: u32, ty: VarType) -> Result<&'static Variable, Fail> {
-        let v =
-            vars::lookup(vr).ok_or_else(|| Fail::error(format!("unknown value reference {vr}")))?;
-        if v.ty != ty {
-            return Err(Fail::error(format!(
-                "value reference {vr} is the {} variable {}, not a {}",
-                v.ty.name(),
-                v.name,
-                ty.name()
-            )));
-        }
-        Ok(v)
-    }
-
-    fn get_value(&mut self, vr: u32, ty: VarType) -> Result<Value, Fail> {
-        let v = Self::var_of(vr, ty)?;
-        match v.access {
-            Access::Param { get, .. } => Ok(get(&self.params)),
-            Access::Input { slot } => Ok(Value::Real(self.inputs[slot.index()])),
-            Access::Output { get } => {
-                self.refresh_outputs()?;
-                match (&self.outputs, &self.sim) {
-                    (Some(o), Some(s)) => Ok(get(o, s.model())),
-                    _ => Err(Fail::fatal("internal: outputs missing")),
-                }
-            }
-        }
-    }
-
-    fn check_lengths(n_vr: usize, n_val: usize) -> Result<(), Fail> {
-        if n_vr != n_val {
-            return Err(Fail::error(format!(
-                "{n_vr} value references but {n_val} values"
-            )));
-        }
-        Ok(())
-    }
-
-    /// Body of fmi2GetReal.
-    pub fn get_real_inner(&mut self, vrs: &[u32], values: &mut [f64]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
-            if let Value::Real(x) = self.get_value(vr, VarType::Real)? {
-                *out = x;
-            }
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 1): the first time
-    /// derivative of Real outputs at the current communication point, right-sided. Analytic for
-    /// v (= a, without vehicle_coupling), a (= jerk) and T_wheel_coupling; for the other outputs
-    /// a second-order one-sided difference along the trajectory's tangent
-    /// (Simulation::output_rate_samples).
-    pub fn get_real_output_derivatives_inner(
-        &mut self,
-        vrs: &[u32],
-        orders: &[i32],
-        values: &mut [f64],
-    ) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        Self::check_lengths(vrs.len(), orders.len())?;
-        let mut targets = Vec::with_capacity(vrs.len());
-        for (&vr, &order) in vrs.iter().zip(orders) {
-            let v = Self::var_of(vr, VarType::Real)?;
-            let Access::Output { get } = v.access else {
-                return Err(Fail::error(format!(
-                    "{} (vr {vr}) is not an output: no output derivative",
-                    v.name
-                )));
-            };
-            if order != 1 {
-                return Err(Fail::error(format!(
-                    "output {}: derivative order {order} is not supported (maxOutputDerivativeOrder = 1)",
-                    v.name
-                )));
-            }
-            targets.push((vr, get));
-        }
-        self.refresh_outputs()?;
-        let (Some(sim), Some(o)) = (self.sim.as_ref(), self.outputs.as_ref()) else {
-            return Err(Fail::fatal("internal: simulation missing"));
-        };
-        let m = sim.model();
-        let coupled = m.coupling;
-        let mut samples: Option<[Outputs; 3]> = None;
-        let real = |x: Value| if let Value::Real(x) = x { x } else { f64::NAN };
-        for ((vr, get), out) in targets.into_iter().zip(values.iter_mut()) {
-            *out = match vr {
-                // with vehicle_coupling v is the input and a the implied body's: difference v
-                vars::vr::V if !coupled => o.a,
-                vars::vr::A => o.jerk,
-                vars::vr::T_WHEEL_COUPLING => o.dt_coupling,
-                _ => {
-                    let s = samples.get_or_insert_with(|| sim.output_rate_samples());
-                    let x: [f64; 3] = [
-                        real(get(&s[0], m)),
-                        real(get(&s[1], m)),
-                        real(get(&s[2], m)),
-                    ];
-                    (-3.0 * x[0] + 4.0 * x[1] - x[2]) / (2.0 * Simulation::OUTPUT_RATE_STEP)
-                }
-            };
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2GetInteger.
-    pub fn get_integer_inner(&mut self, vrs: &[u32], values: &mut [i32]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
-            if let Value::Integer(x) = self.get_value(vr, VarType::Integer)? {
-                *out = x;
-            }
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2GetBoolean (fmi2Boolean values: 0 = false, 1 = true).
-    pub fn get_boolean_inner(&mut self, vrs: &[u32], values: &mut [i32]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
-            if let Value::Boolean(x) = self.get_value(vr, VarType::Boolean)? {
-                *out = i32::from(x);
-            }
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2GetString / fmi2SetString: the model has no String variables.
-    pub fn string_inner(&mut self, vrs: &[u32]) -> FmiResult {
-        match vrs.first() {
-            None => Ok(Status::Ok),
-            Some(&vr) => match vars::lookup(vr) {
-                Some(v) => Err(Fail::error(format!(
-                    "value reference {vr} is the {} variable {}, not a String (the model has no String variables)",
-                    v.ty.name(),
-                    v.name
-                ))),
-                None => Err(Fail::error(format!(
-                    "unknown value reference {vr} (the model has no String variables)"
-                ))),
-            },
-        }
-    }
-
-    fn set_value(&mut self, vr: u32, value: Value, ty: VarType) -> Result<(), Fail> {
-        let v = Self::var_of(vr, ty)?;
-        let shown = match value {
-            Value::Real(x) => format!("{x}"),
-            Value::Integer(i) => i.to_string(),
-            Value::Boolean(b) => b.to_string(),
-        };
-        let range = || match (v.min, v.max) {
-            (Some(a), Some(b)) => format!("[{a}, {b}]"),
-            (Some(a), None) => format!("[{a}, inf)"),
-            (None, Some(b)) => format!("(-inf, {b}]"),
-            (None, None) => "any finite value".into(),
-        };
-        if let (Access::Input { slot }, Value::Real(x)) = (v.access, value) {
-            Self::check_input(v, x, "value")?;
-            let i = slot.index();
-            if self.inputs[i] != x || self.input_rates[i] != 0.0 {
-                self.inputs[i] = x;
-                self.input_rates[i] = 0.0;
-                if slot == InputSlot::VBody && self.initial_speed_from_input() {
-                    // before the run starts the body speed is the initial speed: rebuild
-                    self.sim = None;
-                    self.outputs = None;
-                } else {
-                    self.push_inputs()?;
-                }
-            }
-            return Ok(());
-        }
-        let Access::Param { key, conv, .. } = v.access else {
-            return Err(Fail::error(format!(
-                "{} (vr {vr}) is an output: it cannot be set",
-                v.name
-            )));
-        };
-        debug_assert_eq!(v.causality, Causality::Parameter);
-        if !matches!(self.mode, Mode::Instantiated | Mode::InitializationMode) {
-            return Err(Fail::error(format!(
-                "{} (vr {vr}) is a fixed parameter: it can only be set before fmi2ExitInitializationMode (state {})",
-                v.name,
-                self.mode.name()
-            )));
-        }
-        let x = match value {
-            Value::Real(x) => Some(x),
-            Value::Integer(i) => Some(f64::from(i)),
-            Value::Boolean(_) => None,
-        };
-        if let Some(x) = x {
-            if !x.is_finite() {
-                return Err(Fail::error(format!(
-                    "{} = {shown} is not finite: allowed {}",
-                    v.name,
-                    range()
-                )));
-            }
-            if v.min.is_some_and(|m| x < m) || v.max.is_some_and(|m| x > m) {
-                return Err(Fail::error(format!(
-                    "{} = {shown} is out of range: allowed {}",
-                    v.name,
-                    range()
-                )));
-            }
-        }
-        let tv = to_value(conv, value)
-            .map_err(|e| Fail::error(format!("{} = {shown} is invalid: {e}", v.name)))?;
-        self.params
-            .set(key, tv)
-            .map_err(|e| Fail::error(format!("{} = {shown} is rejected ({e})", v.name)))?;
-        self.sim = None;
-        self.outputs = None;
-        self.log_event(|| format!("set {} = {shown}", v.name));
-        Ok(())
-    }
-
-    /// Body of fmi2SetReal.
-    pub fn set_real_inner(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, &x) in vrs.iter().zip(values) {
-            self.set_value(vr, Value::Real(x), VarType::Real)?;
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2SetInteger.
-    pub fn set_integer_inner(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, &x) in vrs.iter().zip(values) {
-            self.set_value(vr, Value::Integer(x), VarType::Integer)?;
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Body of fmi2SetBoolean (any non-zero fmi2Boolean is true).
-    pub fn set_boolean_inner(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult {
-        Self::check_lengths(vrs.len(), values.len())?;
-        for (&vr, &x) in vrs.iter().zip(values) {
-            self.set_value(vr, Value::Boolean(x != 0), VarType::Boolean)?;
-        }
-        Ok(Status::Ok)
-    }
-
-    /// fmi2GetReal.
-    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
-        self.run(Func::GetReal, |s| s.get_real_inner(vrs, values))
-    }
-    /// fmi2GetInteger.
-    pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
-        self.run(Func::GetInteger, |s| s.get_integer_inner(vrs, values))
-    }
-    /// fmi2GetBoolean.
-    pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
-        self.run(Func::GetBoolean, |s| s.get_boolean_inner(vrs, values))
-    }
-    /// fmi2SetReal.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
-        self.run(Func::SetReal, |s| s.set_real_inner(vrs, values))
-    }
-    /// fmi2SetInteger.
-    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        self.run(Func::SetInteger, |s| s.set_integer_inner(vrs, values))
-    }
-    /// fmi2SetBoolean.
-    pub fn set_boolean(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        self.run(Func::SetBoolean, |s| s.set_boolean_inner(vrs, values))
     }
 
     // ------------------------------------------------------------------ stepping
@@ -1168,7 +378,7 @@ impl Instance {
 
     /// Body of fmi2DoStep: integrates with the error-controlled integrator from the current
     /// communication point to `t + h`, stopping exactly there.
-    pub fn do_step_inner(&mut self, t: f64, h: f64) -> FmiResult {
+    pub(super) fn do_step_inner(&mut self, t: f64, h: f64) -> FmiResult {
         if !t.is_finite() {
             return Err(Fail::error(format!(
                 "currentCommunicationPoint = {t} is not finite"
@@ -1273,61 +483,26 @@ impl Instance {
         }
     }
 
-    fn log_contact_changes(&self, before: &[(i32, i32)], after: &[(i32, i32)], t: f64) {
-        let name = |c: i32| match c {
-            1 => "drive flank",
-            -1 => "coast flank",
-            _ => "gap",
-        };
-        for (i, (b, a)) in before.iter().zip(after).enumerate() {
-            if b.0 != a.0 {
-                self.sink.log(
-                    Status::Ok,
-                    CAT_BACKLASH,
-                    &format!(
-                        "t = {t}: sun mesh {}: {} -> {}",
-                        i + 1,
-                        name(b.0),
-                        name(a.0)
-                    ),
-                );
-            }
-            if b.1 != a.1 {
-                self.sink.log(
-                    Status::Ok,
-                    CAT_BACKLASH,
-                    &format!(
-                        "t = {t}: ring mesh {}: {} -> {}",
-                        i + 1,
-                        name(b.1),
-                        name(a.1)
-                    ),
-                );
-            }
-        }
-    }
-
     /// Body of fmi2CancelStep (only reachable in stepInProgress, which never happens).
-    pub fn cancel_step_inner(&mut self) -> FmiResult {
+    pub(super) fn cancel_step_inner(&mut self) -> FmiResult {
         Err(Fail::error(
             "no asynchronous step to cancel (fmi2DoStep is synchronous)",
         ))
     }
 
     /// Body of the unsupported functions (capabilities declared false in the model description).
-    pub fn unsupported_inner(&mut self, f: Func) -> FmiResult {
+    pub(super) fn unsupported_inner(&mut self, f: Func) -> FmiResult {
         let why = match f {
             Func::GetDirectionalDerivative => {
                 "directional derivatives are not provided (providesDirectionalDerivative = false)"
             }
-            Func::SetRealInputDerivatives => "internal: fmi2SetRealInputDerivatives is supported",
             _ => "not supported",
         };
         Err(Fail::error(why))
     }
 
     /// Body of fmi2GetStatus.
-    pub fn get_status_inner(&mut self, kind: i32) -> Result<Status, Fail> {
+    pub(super) fn get_status_inner(&mut self, kind: i32) -> Result<Status, Fail> {
         Err(Fail {
             status: Status::Discard,
             msg: match kind {
@@ -1340,7 +515,7 @@ impl Instance {
     }
 
     /// Body of fmi2GetRealStatus.
-    pub fn get_real_status_inner(&mut self, kind: i32) -> Result<f64, Fail> {
+    pub(super) fn get_real_status_inner(&mut self, kind: i32) -> Result<f64, Fail> {
         if kind == status_kind::LAST_SUCCESSFUL_TIME {
             Ok(self.last_successful_time)
         } else {
@@ -1351,14 +526,14 @@ impl Instance {
     }
 
     /// Body of fmi2GetIntegerStatus.
-    pub fn get_integer_status_inner(&mut self, kind: i32) -> Result<i32, Fail> {
+    pub(super) fn get_integer_status_inner(&mut self, kind: i32) -> Result<i32, Fail> {
         Err(Fail::discard(format!(
             "status kind {kind} is not available as an Integer"
         )))
     }
 
     /// Body of fmi2GetBooleanStatus: fmi2Terminated is false (the FMU never asks to stop).
-    pub fn get_boolean_status_inner(&mut self, kind: i32) -> Result<bool, Fail> {
+    pub(super) fn get_boolean_status_inner(&mut self, kind: i32) -> Result<bool, Fail> {
         if kind == status_kind::TERMINATED {
             Ok(false)
         } else {
@@ -1369,7 +544,7 @@ impl Instance {
     }
 
     /// Body of fmi2GetStringStatus.
-    pub fn get_string_status_inner(&mut self, kind: i32) -> Result<(), Fail> {
+    pub(super) fn get_string_status_inner(&mut self, kind: i32) -> Result<(), Fail> {
         Err(Fail::discard(format!(
             "status kind {kind} is not available as a String (no asynchronous step)"
         )))
@@ -1378,7 +553,7 @@ impl Instance {
     // ------------------------------------------------------------------ FMU state
 
     /// Body of fmi2GetFMUstate.
-    pub fn get_fmu_state_inner(&mut self) -> Result<Snapshot, Fail> {
+    pub(super) fn get_fmu_state_inner(&mut self) -> Result<Snapshot, Fail> {
         let s = Snapshot {
             mode: self.mode,
             params: self.params.clone(),
@@ -1394,23 +569,17 @@ impl Instance {
         Ok(s)
     }
 
-    fn settings_for(s: &Snapshot) -> SolverSettings {
-        match s.tolerance {
-            Some(t) => SolverSettings::with_rtol(&s.params, t),
-            None => SolverSettings::from_params(&s.params),
-        }
-    }
-
     /// A new simulation in the state of `s` (None if `s` has none yet).
     fn simulation_for(s: &Snapshot) -> Result<Option<Simulation>, Fail> {
         let Some(st) = &s.sim else {
             return Ok(None);
         };
-        let mut sim = Simulation::with_settings(&s.params, Self::settings_for(s)).map_err(|e| {
-            Fail::error(format!(
-                "the FMU state's parameters do not build a model: {e}"
-            ))
-        })?;
+        let mut sim = Simulation::with_settings(&s.params, solver_settings(&s.params, s.tolerance))
+            .map_err(|e| {
+                Fail::error(format!(
+                    "the FMU state's parameters do not build a model: {e}"
+                ))
+            })?;
         sim.restore_state(st)
             .map_err(|e| Fail::error(format!("the FMU state does not fit its model: {e}")))?;
         Ok(Some(sim))
@@ -1418,8 +587,8 @@ impl Instance {
 
     /// Body of fmi2SetFMUstate. The current simulation is reused when it has the same
     /// parameters and solver settings (restoring its state), otherwise a new one is built.
-    pub fn set_fmu_state_inner(&mut self, s: &Snapshot) -> FmiResult {
-        let settings = Self::settings_for(s);
+    pub(super) fn set_fmu_state_inner(&mut self, s: &Snapshot) -> FmiResult {
+        let settings = solver_settings(&s.params, s.tolerance);
         match (&s.sim, self.sim.as_mut()) {
             (Some(st), Some(cur))
                 if cur.model().params == s.params && *cur.settings() == settings =>
@@ -1450,12 +619,12 @@ impl Instance {
     }
 
     /// Serialized bytes of a snapshot.
-    pub fn serialize_inner(&self, s: &Snapshot) -> Result<Vec<u8>, Fail> {
+    pub(super) fn serialize_inner(&self, s: &Snapshot) -> Result<Vec<u8>, Fail> {
         state::encode(s, GUID).map_err(Fail::error)
     }
 
     /// Body of fmi2DeSerializeFMUstate: decodes and checks that the state restores.
-    pub fn deserialize_inner(&mut self, bytes: &[u8]) -> Result<Snapshot, Fail> {
+    pub(super) fn deserialize_inner(&mut self, bytes: &[u8]) -> Result<Snapshot, Fail> {
         let s = state::decode(bytes, GUID).map_err(Fail::error)?;
         Self::simulation_for(&s)?;
         Ok(s)
@@ -1497,7 +666,7 @@ impl Instance {
     }
 
     /// Marks the instance unusable after an internal fault (a caught panic).
-    pub fn fatal(&mut self, f: Func, msg: &str) {
+    pub(super) fn fatal(&mut self, f: Func, msg: &str) {
         self.fail(
             f,
             Fail::fatal(format!("internal error, the instance is unusable: {msg}")),
@@ -1505,8 +674,13 @@ impl Instance {
     }
 }
 
-fn to_value(conv: Conv, v: Value) -> Result<toml::Value, String> {
-    vars::to_param_value(conv, v)
+/// The solver settings of an experiment: the parameters' own, or with fmi2SetupExperiment's
+/// relative tolerance.
+fn solver_settings(params: &Params, tolerance: Option<f64>) -> SolverSettings {
+    match tolerance {
+        Some(t) => SolverSettings::with_rtol(params, t),
+        None => SolverSettings::from_params(params),
+    }
 }
 
 #[cfg(test)]
@@ -1536,22 +710,6 @@ mod tests {
         )
         .unwrap();
         (i, log)
-    }
-
-    #[test]
-    fn resource_uris() {
-        assert_eq!(
-            resource_path("file:///a/b%20c").unwrap(),
-            PathBuf::from("/a/b c")
-        );
-        assert_eq!(resource_path("file:/a/b").unwrap(), PathBuf::from("/a/b"));
-        assert_eq!(
-            resource_path("FILE://localhost/a").unwrap(),
-            PathBuf::from("/a")
-        );
-        assert!(resource_path("http://x/a").is_err());
-        assert!(resource_path("file://host/a").is_err());
-        assert!(resource_path("file:///a%zz").is_err());
     }
 
     #[test]

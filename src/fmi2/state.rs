@@ -1,11 +1,11 @@
 //! FMU state: the value-based [`Snapshot`] behind `fmi2GetFMUstate`/`fmi2SetFMUstate`, and its
 //! byte format for `fmi2SerializeFMUstate`/`fmi2DeSerializeFMUstate`.
 //!
-//! # Byte format (version 1)
+//! # Byte format (version 2)
 //! ```text
 //! offset  size  field
 //! 0       8     magic b"PGEPFMU\x02"
-//! 8       4     format version, u32 little-endian (= 1)
+//! 8       4     format version, u32 little-endian (= 2)
 //! 12      2     GUID length g, u16 LE
 //! 14      g     GUID of the model description (ASCII); must equal this build's GUID
 //! 14+g    8     payload length p, u64 LE
@@ -18,7 +18,7 @@
 //! simulation state as raw IEEE doubles. Any truncation, extension or flipped byte is refused
 //! with a message (length, magic, version, GUID or checksum), never a crash.
 
-use super::instance::Mode;
+use super::machine::{Mode, N_INPUTS};
 use crate::params::Params;
 use crate::sim::SimState;
 use serde::{Deserialize, Serialize};
@@ -48,9 +48,9 @@ pub struct Snapshot {
     /// Simulation state; None while the simulation is not built yet (parameters pending).
     pub sim: Option<SimState>,
     /// Input values (issue 6), by `InputSlot::index`.
-    pub inputs: [f64; crate::fmi2::instance::N_INPUTS],
+    pub inputs: [f64; N_INPUTS],
     /// Input rates (fmi2SetRealInputDerivatives) [unit/s].
-    pub input_rates: [f64; crate::fmi2::instance::N_INPUTS],
+    pub input_rates: [f64; N_INPUTS],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -62,8 +62,8 @@ struct Payload {
     stop_time: Option<f64>,
     last_successful_time: f64,
     sim: Option<SimState>,
-    inputs: [f64; crate::fmi2::instance::N_INPUTS],
-    input_rates: [f64; crate::fmi2::instance::N_INPUTS],
+    inputs: [f64; N_INPUTS],
+    input_rates: [f64; N_INPUTS],
 }
 
 const CRC_TABLE: [u32; 256] = {
