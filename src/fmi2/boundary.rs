@@ -197,14 +197,20 @@ pub unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
-/// Writes one value through an out pointer.
+/// Checks an out pointer for one value: null or misaligned is an error.
+fn check_out<T>(p: *mut T, what: &str) -> Result<(), Fail> {
+    if p.is_null() || !p.is_aligned() {
+        return Err(Fail::error(format!("{what} is NULL or misaligned")));
+    }
+    Ok(())
+}
+
+/// Writes one value through an out pointer (checked by [`check_out`] first).
 ///
 /// # Safety
 /// `p` is null or valid for a write of `T`.
 unsafe fn write_out<T>(p: *mut T, v: T, what: &str) -> Result<(), Fail> {
-    if p.is_null() || !p.is_aligned() {
-        return Err(Fail::error(format!("{what} is NULL or misaligned")));
-    }
+    check_out(p, what)?;
     // SAFETY: checked non-null and aligned; the caller guarantees validity.
     unsafe { p.write(v) };
     Ok(())
@@ -570,11 +576,10 @@ pub unsafe fn get_real_status(c: Fmi2Component, kind: c_int, value: *mut f64) ->
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetRealStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_real_status_inner(kind)?;
-            write_out(value, x, "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(x);
             Ok(Status::Ok)
         })
     }
@@ -588,11 +593,10 @@ pub unsafe fn get_integer_status(c: Fmi2Component, kind: c_int, value: *mut c_in
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetIntegerStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_integer_status_inner(kind)?;
-            write_out(value, x, "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(x);
             Ok(Status::Ok)
         })
     }
@@ -606,11 +610,10 @@ pub unsafe fn get_boolean_status(c: Fmi2Component, kind: c_int, value: *mut Fmi2
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetBooleanStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_boolean_status_inner(kind)?;
-            write_out(value, Fmi2Boolean::from(x), "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(Fmi2Boolean::from(x));
             Ok(Status::Ok)
         })
     }
@@ -624,9 +627,7 @@ pub unsafe fn get_string_status(c: Fmi2Component, kind: c_int, value: *mut Fmi2S
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetStringStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             i.get_string_status_inner(kind)?;
             Ok(Status::Ok)
         })

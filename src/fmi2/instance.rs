@@ -3,9 +3,9 @@
 //! [`Simulation`]: lifecycle (instantiate, experiment, initialization, terminate, reset),
 //! fmi2DoStep and the status queries, and the FMU state. No `unsafe` here; the C boundary
 //! (`boundary.rs`) hands in checked slices. Get/set by value reference lives in
-//! [`super::access`], logging in [`super::logging`].
+//! `access`, logging in [`super::logging`].
 //!
-//! Every FMI function goes through [`Instance::run`], which enforces the state machine of the
+//! Every FMI function goes through `Instance::run`, which enforces the state machine of the
 //! FMI 2.0 Co-Simulation standard (one table of allowed modes per function, [`Func::allowed`]),
 //! logs a failure once with the function's name, and applies the status to the mode:
 //! `fmi2Error` → [`Mode::Error`] (only Get*, FMU-state calls, Reset and FreeInstance remain),

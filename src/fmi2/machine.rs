@@ -1,6 +1,6 @@
 //! The FMI 2.0 Co-Simulation state machine as data: the modes ([`Mode`]), the functions that take
 //! an instance ([`Func`]) with their allowed modes ([`Func::allowed`], FMI 2.0 §4.2.4), and what
-//! a function body returns ([`Status`], [`Fail`], [`FmiResult`]). [`super::Instance::run`]
+//! a function body returns ([`Status`], [`Fail`], [`FmiResult`]). `Instance::run`
 //! applies the table; [`super::state`] serialises the mode. Knows nothing of the model.
 
 /// fmi2Status.

@@ -69,38 +69,38 @@ impl CFmu {
         let name = CString::new("bench").unwrap();
         let guid = CString::new(GUID).unwrap();
         unsafe {
-            let c = fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
+            let c = fmi2_instantiate(name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
             assert!(!c.is_null());
-            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
-            assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
-            assert_eq!(fmi2ExitInitializationMode(c), Status::Ok);
-            assert_eq!(fmi2DoStep(c, 0.0, T0, 1), Status::Ok);
+            assert_eq!(fmi2_setup_experiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
+            assert_eq!(fmi2_enter_initialization_mode(c), Status::Ok);
+            assert_eq!(fmi2_exit_initialization_mode(c), Status::Ok);
+            assert_eq!(fmi2_do_step(c, 0.0, T0, 1), Status::Ok);
             let mut state = std::ptr::null_mut();
-            assert_eq!(fmi2GetFMUstate(c, &mut state), Status::Ok);
+            assert_eq!(fmi2_get_fmu_state(c, &mut state), Status::Ok);
             CFmu { c, state }
         }
     }
     fn rewind(&self) {
-        unsafe { assert_eq!(fmi2SetFMUstate(self.c, self.state), Status::Ok) };
+        unsafe { assert_eq!(fmi2_set_fmu_state(self.c, self.state), Status::Ok) };
     }
     fn tiny_steps(&self) {
         let h = SPAN / N as f64;
         for k in 0..N {
-            let s = unsafe { fmi2DoStep(self.c, T0 + k as f64 * h, h, 1) };
+            let s = unsafe { fmi2_do_step(self.c, T0 + k as f64 * h, h, 1) };
             debug_assert_eq!(s, Status::Ok);
             black_box(s);
         }
     }
     fn one_step(&self) {
-        black_box(unsafe { fmi2DoStep(self.c, T0, SPAN, 1) });
+        black_box(unsafe { fmi2_do_step(self.c, T0, SPAN, 1) });
     }
 }
 
 impl Drop for CFmu {
     fn drop(&mut self) {
         unsafe {
-            fmi2FreeFMUstate(self.c, &mut self.state);
-            fmi2FreeInstance(self.c);
+            fmi2_free_fmu_state(self.c, &mut self.state);
+            fmi2_free_instance(self.c);
         }
     }
 }
@@ -150,7 +150,7 @@ fn benches(c: &mut Criterion) {
     g.bench_function("6_outputs", |b| {
         b.iter(|| {
             f.rewind(); // invalidates the output cache: each get recomputes the outputs
-            unsafe { fmi2GetReal(f.c, vrs.as_ptr(), 6, out.as_mut_ptr()) }
+            unsafe { fmi2_get_real(f.c, vrs.as_ptr(), 6, out.as_mut_ptr()) }
         })
     });
     g.bench_function("rewind_only", |b| b.iter(|| f.rewind()));
