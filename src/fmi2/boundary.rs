@@ -1,3 +1,4 @@
+// ~820 lines: every raw-pointer conversion of the ABI (each FMI function's argument checks), the panic boundary, the C logger and the FMU-state boxes, so that `unsafe` stays in one file besides the export table.
 //! The C boundary: the only place that touches raw pointers. Every exported function
 //! (`exports.rs`) calls one function here, which
 //! 1. checks the instance pointer (null, and a magic number against foreign pointers),
