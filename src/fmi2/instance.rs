@@ -321,6 +321,8 @@ impl Instance {
         Ok(Status::Ok)
     }
 
+    /// The simulation, built from the parameters, the experiment and the inputs if it does not
+    /// exist yet (integrated to a startTime > 0 within the work budget).
     pub(super) fn ensure_sim(&mut self) -> Result<&mut Simulation, Fail> {
         if self.sim.is_none() {
             let mut params = self.params.clone();
@@ -361,6 +363,7 @@ impl Instance {
         }
     }
 
+    /// Computes the outputs at the current time if they are not cached.
     pub(super) fn refresh_outputs(&mut self) -> Result<(), Fail> {
         self.ensure_sim()?;
         if self.outputs.is_none() {

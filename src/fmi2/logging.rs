@@ -24,6 +24,7 @@ fn category_index(name: &str) -> Option<usize> {
     LOG_CATEGORIES.iter().position(|c| *c == name)
 }
 
+/// The log categories the instance writes to (names from the model description).
 pub(super) const CAT_EVENTS: &str = "logEvents";
 pub(super) const CAT_WARNING: &str = "logStatusWarning";
 pub(super) const CAT_DISCARD: &str = "logStatusDiscard";
@@ -32,11 +33,13 @@ pub(super) const CAT_FATAL: &str = "logStatusFatal";
 pub(super) const CAT_BACKLASH: &str = "logBacklash";
 pub(super) const CAT_SOLVER: &str = "logSolver";
 
+/// The category mask with every category on.
 pub(super) fn all_cats() -> u32 {
     (1u32 << LOG_CATEGORIES.len()) - 1
 }
 
 impl Instance {
+    /// Whether messages of `cat` are on (by themselves or through `logAll`).
     pub(super) fn cat_enabled(&self, cat: &str) -> bool {
         if self.log_cats == 0 {
             return false;
@@ -52,6 +55,7 @@ impl Instance {
         }
     }
 
+    /// Logs an event (category logEvents); the message is built only when the category is on.
     pub(super) fn log_event(&self, msg: impl FnOnce() -> String) {
         if self.cat_enabled(CAT_EVENTS) {
             self.sink.log(Status::Ok, CAT_EVENTS, &msg());
