@@ -1,3 +1,4 @@
+// ~820 lines: every raw-pointer conversion of the ABI (each FMI function's argument checks), the panic boundary, the C logger and the FMU-state boxes, so that `unsafe` stays in one file besides the export table.
 //! The C boundary: the only place that touches raw pointers. Every exported function
 //! (`exports.rs`) calls one function here, which
 //! 1. checks the instance pointer (null, and a magic number against foreign pointers),
@@ -13,7 +14,9 @@
 //! came. Instance name and callback struct are copied at instantiation (they belong to the
 //! caller).
 
-use super::instance::{Fail, FmiResult, Func, Instance, LogSink, Status};
+use super::instance::Instance;
+use super::logging::LogSink;
+use super::machine::{Fail, FmiResult, Func, Status};
 use super::state::Snapshot;
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -195,14 +198,20 @@ pub unsafe fn out_slice<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
-/// Writes one value through an out pointer.
+/// Checks an out pointer for one value: null or misaligned is an error.
+fn check_out<T>(p: *mut T, what: &str) -> Result<(), Fail> {
+    if p.is_null() || !p.is_aligned() {
+        return Err(Fail::error(format!("{what} is NULL or misaligned")));
+    }
+    Ok(())
+}
+
+/// Writes one value through an out pointer (checked by [`check_out`] first).
 ///
 /// # Safety
 /// `p` is null or valid for a write of `T`.
 unsafe fn write_out<T>(p: *mut T, v: T, what: &str) -> Result<(), Fail> {
-    if p.is_null() || !p.is_aligned() {
-        return Err(Fail::error(format!("{what} is NULL or misaligned")));
-    }
+    check_out(p, what)?;
     // SAFETY: checked non-null and aligned; the caller guarantees validity.
     unsafe { p.write(v) };
     Ok(())
@@ -568,11 +577,10 @@ pub unsafe fn get_real_status(c: Fmi2Component, kind: c_int, value: *mut f64) ->
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetRealStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_real_status_inner(kind)?;
-            write_out(value, x, "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(x);
             Ok(Status::Ok)
         })
     }
@@ -586,11 +594,10 @@ pub unsafe fn get_integer_status(c: Fmi2Component, kind: c_int, value: *mut c_in
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetIntegerStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_integer_status_inner(kind)?;
-            write_out(value, x, "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(x);
             Ok(Status::Ok)
         })
     }
@@ -604,11 +611,10 @@ pub unsafe fn get_boolean_status(c: Fmi2Component, kind: c_int, value: *mut Fmi2
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetBooleanStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             let x = i.get_boolean_status_inner(kind)?;
-            write_out(value, Fmi2Boolean::from(x), "value")?;
+            // SAFETY: checked above; the caller guarantees validity.
+            value.write(Fmi2Boolean::from(x));
             Ok(Status::Ok)
         })
     }
@@ -622,9 +628,7 @@ pub unsafe fn get_string_status(c: Fmi2Component, kind: c_int, value: *mut Fmi2S
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetStringStatus, |i| {
-            if value.is_null() {
-                return Err(Fail::error("value is NULL"));
-            }
+            check_out(value, "value")?;
             i.get_string_status_inner(kind)?;
             Ok(Status::Ok)
         })
@@ -809,7 +813,7 @@ mod tests {
             assert_eq!(simple(c, Func::Reset), Status::Error);
             assert_eq!(
                 component(c).unwrap().inst.mode(),
-                super::super::instance::Mode::Fatal
+                super::super::machine::Mode::Fatal
             );
             free_instance(c);
         }
