@@ -478,6 +478,14 @@ pub struct Params {
     /// compliance (the §15 tyre with `driveline_compliance`, else the output shaft k_w, c_w).
     #[serde(default)]
     pub vehicle_coupling: bool,
+    /// Regenerative-braking fade (spec §17.2): upper speed of the linear fade; at and above it
+    /// the full regenerative command applies [km/h].
+    #[serde(default = "d_regen_fade_high")]
+    pub regen_fade_high_kmh: f64,
+    /// Regenerative-braking fade (spec §17.2): lower speed of the linear fade; at and below it
+    /// (and backwards) no regenerative torque, the hydraulic brake takes the whole demand [km/h].
+    #[serde(default = "d_regen_fade_low")]
+    pub regen_fade_low_kmh: f64,
 }
 
 fn default_shaper() -> ShaperKind {
@@ -530,6 +538,12 @@ fn d_lash_hold_max() -> f64 {
 }
 fn d_lash_speed() -> f64 {
     0.25
+}
+fn d_regen_fade_high() -> f64 {
+    10.0
+}
+fn d_regen_fade_low() -> f64 {
+    5.0
 }
 fn one_u32() -> u32 {
     1
@@ -885,8 +899,24 @@ impl Params {
             self.initial_speed_kmh,
             0.0,
             300.0,
-            true,
-            "0 < v0 <= 300 km/h",
+            false,
+            "0 <= v0 <= 300 km/h (0: launch from rest, spec §17.4)",
+        )?;
+        rng(
+            "regen_fade_high_kmh",
+            self.regen_fade_high_kmh,
+            0.0,
+            300.0,
+            false,
+            "0..300 km/h",
+        )?;
+        rng(
+            "regen_fade_low_kmh",
+            self.regen_fade_low_kmh,
+            0.0,
+            self.regen_fade_high_kmh,
+            false,
+            &format!("0..regen_fade_high_kmh = {} km/h", self.regen_fade_high_kmh),
         )?;
         rng(
             "md_motor_torque_Nm",
@@ -1215,6 +1245,8 @@ impl Params {
             "gravity_m_per_s2",
             "air_density_note",
             "initial_speed_kmh",
+            "regen_fade_high_kmh",
+            "regen_fade_low_kmh",
             "md_motor_torque_Nm",
             "transition_time_s",
             "pedal_final",

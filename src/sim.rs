@@ -1,7 +1,9 @@
+// 840 lines: the advance loop and its event bookkeeping (shaper conditions, stick/slip, step cap) are one state machine.
 //! A running simulation: the model, the DOP853 integrator and the state, with exact stops at
 //! arbitrary times, breakpoints at the input discontinuities, dense sampling on fixed grids
 //! and value-based save/restore. The FMU, the CLI and the optimiser all drive this type.
 
+use crate::model::friction::{self, N_FRICTION};
 pub use crate::model::Outputs;
 use crate::model::{Layout, Model, RunState, Segment};
 use crate::params::{ParamError, Params};
@@ -11,6 +13,7 @@ use crate::solver::{
     SolverStats,
 };
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 
 /// Integrator settings (spec §1, reference README "Solver").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -97,15 +100,66 @@ pub struct SimState {
     /// Outside inputs in force (src/inputs.rs); default none.
     #[serde(default)]
     pub inputs: crate::inputs::Inputs,
+    /// Stick/slip modes of the braked DOFs (§17.1); `None` = every DOF slipping forwards.
+    #[serde(default)]
+    pub friction: Option<crate::model::friction::Friction>,
+    /// Frequency the step cap is set for [Hz] (§17.5); `None` = the initial one.
+    #[serde(default)]
+    pub step_cap_hz: Option<f64>,
 }
 
-/// A segment plus the conditions of the shaper's current mode as extra event functions
-/// (indices after the segment's own), so the integrator ends a step at their roots.
+/// Number of extra event functions of [`Watched`] besides the shaper conditions: one per
+/// braked DOF (§17.1) and the two edges of the step-cap band (§17.5).
+const N_WATCH: usize = N_FRICTION + 2;
+
+/// Step-cap band (§17.5): the cap max_step = fraction / f_cap is recomputed when the current
+/// f_eff = max(f_mesh, f_floor) leaves [CAP_BAND_LO f_cap, CAP_BAND_HI f_cap].
+const CAP_BAND_LO: f64 = 0.5;
+/// Upper edge of the step-cap band (§17.5).
+const CAP_BAND_HI: f64 = 1.2;
+
+/// A segment plus extra event functions (indices after the segment's own): the stick/slip
+/// switches of the braked DOFs (§17.1), the edges of the step-cap band (§17.5) and the
+/// conditions of the shaper's current mode, so the integrator ends a step at their roots.
+/// A friction switch or a band crossing ends the integrate call at once (`stop`).
 struct Watched<'a> {
     seg: Segment<'a>,
     conds: [Condition; 2],
     nc: usize,
     base: usize,
+    /// f_cap the step cap is set for [Hz].
+    f_cap: f64,
+    /// Floor f_floor of the step-cap frequency [Hz].
+    f_floor: f64,
+    /// Set by the step callback: end the integrate call after this step.
+    stop: &'a Cell<bool>,
+}
+
+impl Watched<'_> {
+    /// Event values of the braked DOFs (§17.1) and of the step-cap band (§17.5) at (t, y).
+    fn watch_values(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        let m = self.seg.model;
+        let run = self.seg.run;
+        let modes = &run.friction.mode;
+        let speeds = m.friction_speeds(y);
+        let points = if (0..N_FRICTION).any(|k| modes[k] == 0 && m.friction_watched(k)) {
+            Some(m.friction_points(run, t, self.seg.t_branch, y))
+        } else {
+            None
+        };
+        for k in 0..N_FRICTION {
+            g[k] = if !m.friction_watched(k) {
+                1.0
+            } else if modes[k] == 0 {
+                points.map_or(1.0, |p| friction::event_value(0, &p[k]))
+            } else {
+                f64::from(modes[k]) * speeds[k]
+            };
+        }
+        let f = m.mesh_frequency_of(y).max(self.f_floor);
+        g[N_FRICTION] = CAP_BAND_HI * self.f_cap - f;
+        g[N_FRICTION + 1] = f - CAP_BAND_LO * self.f_cap;
+    }
 }
 
 impl OdeSystem for Watched<'_> {
@@ -117,20 +171,26 @@ impl OdeSystem for Watched<'_> {
         self.seg.rhs(t, y, dydt)
     }
     fn n_events(&self) -> usize {
-        self.base + self.nc
+        self.base + N_WATCH + self.nc
     }
     fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
         if self.base > 0 {
             self.seg.events(t, y, &mut g[..self.base]);
         }
-        let m = self.seg.model;
-        let run = self.seg.run;
-        let s = m.shaper_signals(run, t, self.seg.t_branch, y);
-        for j in 0..self.nc {
-            g[self.base + j] = m
-                .shaper
-                .condition_value(run.shaper.as_ref(), self.conds[j], &s);
+        self.watch_values(t, y, &mut g[self.base..self.base + N_WATCH]);
+        if self.nc > 0 {
+            let m = self.seg.model;
+            let run = self.seg.run;
+            let s = m.shaper_signals(run, t, self.seg.t_branch, y);
+            for j in 0..self.nc {
+                g[self.base + N_WATCH + j] =
+                    m.shaper
+                        .condition_value(run.shaper.as_ref(), self.conds[j], &s);
+            }
         }
+    }
+    fn stop_requested(&self) -> bool {
+        self.stop.get()
     }
 }
 
@@ -146,6 +206,10 @@ pub struct Simulation {
     run: RunState,
     /// Largest number of integrator steps one advance call may take (`None`: unbounded).
     step_budget: Option<u64>,
+    /// Frequency the step cap is set for, max_step = fraction / f_cap [Hz] (§17.5).
+    f_cap: f64,
+    /// Floor of the step-cap frequency set by the mesh modes [Hz] (§17.5).
+    f_floor: f64,
 }
 
 impl Simulation {
@@ -157,7 +221,9 @@ impl Simulation {
     /// New simulation with explicit solver settings.
     pub fn with_settings(params: &Params, settings: SolverSettings) -> Result<Self, SimError> {
         let model = Model::new(params)?;
-        let opts = Self::options(&model, &settings)?;
+        let f_floor = model.step_floor_frequency();
+        let f_cap = model.mesh_frequency().max(f_floor);
+        let opts = Self::options(&model, &settings, f_cap)?;
         let mut solver = Dop853::new(model.layout.dim, opts)?;
         solver.set_controller(Self::controller())?;
         let y = model.initial_state();
@@ -172,6 +238,8 @@ impl Simulation {
             breakpoints,
             run,
             step_budget: None,
+            f_cap,
+            f_floor,
         })
     }
 
@@ -186,18 +254,18 @@ impl Simulation {
         }
     }
 
-    fn options(model: &Model, s: &SolverSettings) -> Result<SolverOptions, SimError> {
+    /// Solver options; the step cap is max_step = fraction / f_cap (§17.5).
+    fn options(model: &Model, s: &SolverSettings, f_cap: f64) -> Result<SolverOptions, SimError> {
         if !(s.rtol.is_finite() && s.rtol > 0.0 && s.atol_scale.is_finite() && s.atol_scale > 0.0) {
             return Err(SimError::Solver(SolverError::InvalidOptions(format!(
                 "rtol = {} and atol_scale = {} must be finite and > 0",
                 s.rtol, s.atol_scale
             ))));
         }
-        let f_mesh = model.mesh_frequency().max(1.0);
         Ok(SolverOptions {
             rtol: s.rtol,
             atol: model.atol(s.atol_scale),
-            max_step: s.max_step_mesh_fraction / f_mesh,
+            max_step: s.max_step_mesh_fraction / f_cap,
             min_step: 1e-14,
             initial_step: None,
             max_steps_per_call: u64::MAX,
@@ -234,7 +302,7 @@ impl Simulation {
             locate_events: self.settings.locate_events,
             ..s
         };
-        let opts = Self::options(&self.model, &s)?;
+        let opts = Self::options(&self.model, &s, self.f_cap)?;
         let state = self.solver.save_state();
         self.solver = Dop853::new(self.model.layout.dim, opts)?;
         self.solver.set_controller(Self::controller())?;
@@ -333,7 +401,10 @@ impl Simulation {
                 }
                 self.solver.set_max_steps_per_call(budget - used)?;
             }
-            // shaper mode changes due at the current point (timed, or conditions already met)
+            // stick/slip modes violated at the current point (§17.1), the step cap (§17.5),
+            // shaper mode changes due (timed, or conditions already met)
+            self.friction_transitions(None);
+            self.update_step_cap()?;
             self.shaper_transitions();
             let brk = self.next_break(self.t, t_end);
             let shaper_time = self
@@ -379,6 +450,20 @@ impl Simulation {
             } else {
                 0
             };
+            let stop = Cell::new(false);
+            let w = Watched {
+                seg,
+                conds,
+                nc,
+                base,
+                f_cap: self.f_cap,
+                f_floor: self.f_floor,
+                stop: &stop,
+            };
+            let watch = &w;
+            let locate = self.settings.locate_events;
+            // a stick/slip switch or a step-cap band crossing at a step end: its index
+            let mut watch_flag: Option<usize> = None;
             let mut on_step = |dense: &DenseStep| {
                 if switch.is_some() {
                     return;
@@ -401,26 +486,35 @@ impl Simulation {
                     let sig = model.shaper_signals(&run, dense.t_new(), t_branch, dense.y_new());
                     for (j, c) in conds.iter().enumerate().take(nc) {
                         let g = model.shaper.condition_value(run.shaper.as_ref(), *c, &sig);
-                        if g <= 0.0 || dense.event() == Some(base + j) {
+                        if g <= 0.0 || dense.event() == Some(base + N_WATCH + j) {
                             switch = Some((dense.t_new(), dense.y_new().to_vec(), j));
                             break;
                         }
                     }
                 }
+                if switch.is_none() {
+                    // a located root of a watched function ends the call (§17.1, §17.5); without
+                    // event location, a watched function below 0 at the step end
+                    match dense.event() {
+                        Some(e) if e >= base && e < base + N_WATCH => {
+                            watch_flag = Some(e - base);
+                            watch.stop.set(true);
+                        }
+                        _ if !locate => {
+                            let mut g = [0.0; N_WATCH];
+                            watch.watch_values(dense.t_new(), dense.y_new(), &mut g);
+                            if let Some(k) = g.iter().position(|&v| v < 0.0) {
+                                watch_flag = Some(k);
+                                watch.stop.set(true);
+                            }
+                        }
+                        _ => {}
+                    }
+                }
             };
-            let res = if nc > 0 {
-                let w = Watched {
-                    seg,
-                    conds,
-                    nc,
-                    base,
-                };
-                self.solver
-                    .integrate(&w, &mut t, &mut self.y, seg_end, &mut on_step)
-            } else {
-                self.solver
-                    .integrate(&seg, &mut t, &mut self.y, seg_end, &mut on_step)
-            };
+            let res = self
+                .solver
+                .integrate(watch, &mut t, &mut self.y, seg_end, &mut on_step);
             if let Some((ts, ys, j)) = switch {
                 // mode change at the located condition: continue from there as at a breakpoint
                 // (the steps taken past it in the old mode are discarded)
@@ -453,6 +547,11 @@ impl Simulation {
                     // input discontinuity: forget step-size history and the FSAL derivative
                     self.solver.reset();
                 }
+                if let Some(k) = watch_flag {
+                    if k < N_FRICTION {
+                        self.friction_transitions(Some(k));
+                    }
+                }
             }
             self.shaper_transitions();
             // a sample exactly at the segment end (breakpoint or t_end): right-continuous value
@@ -465,6 +564,76 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// Applies the stick/slip switches of the braked DOFs due at the current point (§17.1):
+    /// a slipping DOF whose speed has reached 0 (or the located root `flag`) stops, sticks if
+    /// its load does not exceed the capacity and slips in the direction of the load otherwise;
+    /// a stuck DOF whose load exceeds the capacity (or `flag`) slips in the load's direction.
+    /// Restarts the integrator after a change. Returns whether a mode changed.
+    fn friction_transitions(&mut self, flag: Option<usize>) -> bool {
+        let mut changed = false;
+        for _ in 0..4 * N_FRICTION {
+            let tb = self.t + 1e-12 * (1.0 + self.t.abs());
+            let m = &self.model;
+            let speeds = m.friction_speeds(&self.y);
+            let mut step = None;
+            for k in (0..N_FRICTION).filter(|&k| m.friction_watched(k)) {
+                let s = self.run.friction.mode[k];
+                let flagged = flag == Some(k) && !changed;
+                if s != 0 && (f64::from(s) * speeds[k] < 0.0 || flagged) {
+                    step = Some((k, true));
+                    break;
+                }
+                if s == 0 {
+                    let p = m.friction_points(&self.run, self.t, tb, &self.y)[k];
+                    let g = friction::event_value(0, &p);
+                    if g < 0.0 || (flagged && p.load != 0.0) {
+                        step = Some((k, false));
+                        break;
+                    }
+                }
+            }
+            let Some((k, stops)) = step else {
+                break;
+            };
+            if stops {
+                // the DOF comes to rest: speed exactly 0, then stick or slip on
+                m.friction_hold(&mut self.y, k);
+                let p = m.friction_points(&self.run, self.t, tb, &self.y)[k];
+                self.run.friction.mode[k] = friction::mode_at_switch(&p);
+            } else {
+                let p = m.friction_points(&self.run, self.t, tb, &self.y)[k];
+                self.run.friction.mode[k] = if p.load > 0.0 { 1 } else { -1 };
+            }
+            changed = true;
+        }
+        if changed {
+            self.solver.reset();
+        }
+        changed
+    }
+
+    /// Sets the step cap for the current mesh frequency (§17.5): f_eff = max(f_mesh, f_floor);
+    /// max_step = fraction / f_eff when f_eff has left the band around the frequency in force.
+    fn update_step_cap(&mut self) -> Result<(), SimError> {
+        let f = self.model.mesh_frequency_of(&self.y).max(self.f_floor);
+        if f > CAP_BAND_HI * self.f_cap || f < CAP_BAND_LO * self.f_cap {
+            self.f_cap = f;
+            self.solver
+                .set_max_step(self.settings.max_step_mesh_fraction / f)?;
+        }
+        Ok(())
+    }
+
+    /// The frequency the step cap is set for (max_step = fraction / f_cap) [Hz] (§17.5).
+    pub fn step_cap_frequency(&self) -> f64 {
+        self.f_cap
+    }
+
+    /// Stick/slip modes of the braked DOFs (§17.1).
+    pub fn friction(&self) -> crate::model::friction::Friction {
+        self.run.friction
     }
 
     /// Applies the shaper mode changes due at the current point: a timed change whose time has
@@ -569,6 +738,8 @@ impl Simulation {
             solver: self.solver.save_state(),
             shaper: self.run.shaper,
             inputs: self.inputs(),
+            friction: Some(self.run.friction),
+            step_cap_hz: Some(self.f_cap),
         }
     }
 
@@ -655,6 +826,15 @@ impl Simulation {
             .initial_state()
             .map(|init| s.shaper.unwrap_or(init));
         self.run.inputs = s.inputs;
+        self.run.friction = s.friction.unwrap_or_default();
+        let f_cap = match s.step_cap_hz {
+            Some(f) if f.is_finite() && f > 0.0 => f,
+            Some(f) => return Err(SimError::BadState(format!("step-cap frequency {f}"))),
+            None => self.model.mesh_frequency().max(self.f_floor),
+        };
+        self.f_cap = f_cap;
+        self.solver
+            .set_max_step(self.settings.max_step_mesh_fraction / f_cap)?;
         Ok(())
     }
 }

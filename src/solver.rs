@@ -137,6 +137,12 @@ pub trait OdeSystem {
     /// Event functions g_k(t, y); a sign change of any g_k inside a step is an event (e.g. a
     /// backlash contact change).
     fn events(&self, _t: f64, _y: &[f64], _g: &mut [f64]) {}
+    /// Polled after every accepted step (after `on_step`): `true` ends the
+    /// [`Dop853::integrate`] call there, before `t_end` (e.g. a mode switch the caller must
+    /// apply first). Default: never.
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// Options of [`Dop853`].
@@ -1105,6 +1111,17 @@ impl Dop853 {
         Ok(())
     }
 
+    /// Change the largest step size (finite, > 0); the step-size history is kept.
+    pub fn set_max_step(&mut self, h: f64) -> Result<(), SolverError> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(SolverError::InvalidOptions(format!(
+                "max_step = {h} must be finite and > 0"
+            )));
+        }
+        self.opts.max_step = h;
+        Ok(())
+    }
+
     /// Controller parameters.
     pub fn controller(&self) -> &ControllerParams {
         &self.ctrl
@@ -1610,7 +1627,7 @@ impl Dop853 {
             pullbacks = 0;
             forced = None;
             cap = None;
-            if last {
+            if last || sys.stop_requested() {
                 return Ok(());
             }
         }

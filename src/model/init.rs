@@ -27,7 +27,16 @@ impl Model {
         let r_w = self.vehicle.wheel_radius;
         let t_m = self.t_md;
         let omega_body = self.omega_wheel0;
-        let (t_res, _) = self.vehicle.resistance(r_w * omega_body);
+        // at rest (v0 = 0, §17.4) the rolling resistance opposes the drive up to its capacity
+        let t_res = if omega_body == 0.0 {
+            let drive = self.i_tot * t_m;
+            drive.clamp(
+                -self.vehicle.rolling_torque(),
+                self.vehicle.rolling_torque(),
+            )
+        } else {
+            self.vehicle.resistance(r_w * omega_body).0
+        };
         let alpha = (self.i_tot * t_m - t_res) / self.j_eq;
         // wheel-side speed of the gear train and shaft torque
         let (omega_w, t_sh) = match self.compliance {

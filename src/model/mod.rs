@@ -18,6 +18,7 @@
 //! split), [`modes`] (modal analysis). A [`Model`] is immutable once built: the runtime state
 //! (outside inputs, the shaper's discrete state) is owned by [`crate::sim::Simulation`].
 
+pub mod friction;
 pub mod gear;
 mod init;
 pub mod layout;
@@ -330,6 +331,19 @@ impl Model {
     /// Mesh frequency at the initial speed f_m = z_r (ω_c − ω_r)/2π [Hz] (§9).
     pub fn mesh_frequency(&self) -> f64 {
         self.gear.z_ring * self.omega_wheel0 * self.i0 / (2.0 * PI)
+    }
+
+    /// Mesh frequency at state y, f_m = z_r |ω_c − ω_r|/2π [Hz] (§9, §17.5).
+    pub fn mesh_frequency_of(&self, y: &[f64]) -> f64 {
+        let l = self.layout;
+        let w = y[l.rate(Layout::PC)] - y[l.rate(Layout::PR)];
+        self.gear.z_ring * w.abs() / (2.0 * PI)
+    }
+
+    /// Floor of the step-cap frequency f_floor = f_p / 2 [Hz] (§17.5), f_p the planet mesh mode
+    /// √(r_bp²(k̄_sp + k̄_rp)/J_p)/2π (§10): at low speed the step cap follows the mesh modes.
+    pub fn step_floor_frequency(&self) -> f64 {
+        0.5 * modes::planet_mode_closed_form(self)
     }
 
     /// Inertia of the body that the coupling torque drives [kg·m²]: J_veh = J_v − J_fd − J_h

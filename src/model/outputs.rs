@@ -1,6 +1,7 @@
 //! The outputs at a point of the trajectory (spec §8, §15.4): one struct for the samples, the
 //! FMU outputs and the metrics, filled by the right-hand side and completed here.
 
+use super::friction::{FrictionPoint, N_FRICTION};
 use super::layout::Layout;
 use super::rhs::RunState;
 use super::vehicle::Braking;
@@ -103,6 +104,8 @@ pub struct Outputs {
     pub acc_hub: f64,
     /// Rigid-reference wheel acceleration [rad/s²].
     pub acc_ref: f64,
+    /// Stick/slip quantities of the braked DOFs (§17.1): wheel or hub, body, rigid reference.
+    pub friction: [FrictionPoint; N_FRICTION],
 }
 
 impl Model {

@@ -5,6 +5,7 @@
 //! external work. The constant [`Model`] reads the runtime state ([`RunState`]: outside
 //! inputs and the shaper's discrete state) that the simulation owns and hands in per segment.
 
+use super::friction::{directed, Friction, FrictionPoint, BODY, REFERENCE, WHEEL};
 use super::gear::sin_cos_cycles;
 use super::layout::Layout;
 use super::outputs::Outputs;
@@ -24,15 +25,22 @@ pub struct RunState {
     pub inputs: Inputs,
     /// Discrete state of a stateful shaper; `None` for the stateless shapers.
     pub shaper: Option<DiscreteState>,
+    /// Stick/slip mode of the braked DOFs (§17.1).
+    pub friction: Friction,
 }
 
 impl RunState {
     /// The state at the start of a run of `model`: no outside inputs, the shaper's initial
-    /// discrete state.
+    /// discrete state, the braked DOFs slipping forwards (at rest, v0 = 0: stuck, §17.4).
     pub fn initial(model: &Model) -> Self {
         RunState {
             inputs: Inputs::default(),
             shaper: model.shaper.initial_state(),
+            friction: if model.omega_wheel0 == 0.0 {
+                Friction::at_rest()
+            } else {
+                Friction::default()
+            },
         }
     }
 }
@@ -73,7 +81,18 @@ impl Model {
             Some(r) => r.at(t),
             None => self.shaper_torque(run, t, t_branch, omega_sun, b),
         };
-        let lo = -self.vehicle.regen_limit(omega_sun);
+        // under a brake command the regenerative envelope fades with the speed (§17.2): the
+        // motor never drives the car backwards while braking
+        let lo = if b.z > 0.0 {
+            let fade = self.vehicle.regen_fade(omega_sun);
+            if fade < 1.0 {
+                -fade * self.vehicle.regen_limit(omega_sun)
+            } else {
+                -self.vehicle.regen_limit(omega_sun)
+            }
+        } else {
+            -self.vehicle.regen_limit(omega_sun)
+        };
         let hi = self.vehicle.drive_limit(omega_sun);
         if cmd < lo {
             (lo, 0.0)
@@ -240,7 +259,7 @@ impl Model {
         };
         // hydraulic fill of the shaped torque (src/shaper.rs)
         self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
-        let (t_res, _) = self.vehicle.resistance(v_body);
+        let (mut t_res, _) = self.vehicle.resistance(v_body);
         // output shaft (§5): T_sh = k_w(φ_c − i0 φ_w) + c_w(φ̇_c − i0 φ̇_w) = −i0 (k_w e_w + c_w ė_w)
         let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);
 
@@ -248,6 +267,9 @@ impl Model {
         let acc_ring = (-rbr * sum_fr - self.k_b1 * phi_r - self.c_b1 * w_r) * self.inv.ring;
         let acc_carrier = (sum_carrier - t_sh) * self.inv.carrier;
 
+        // stick/slip of the braked DOFs (§17.1): mode s = ±1 slipping, 0 stuck
+        let fr = &run.friction.mode;
+        let rolling = self.vehicle.rolling_torque();
         let mut work_rate;
         let acc_wheel;
         match (self.compliance, l.body) {
@@ -262,10 +284,34 @@ impl Model {
                 // tyre (§15.2): F_x = (C_κ/σ) u
                 let f_x = c.c_kappa / c.sigma * u;
                 acc_wheel = (self.i0 * t_sh - t_hs) / c.j_fd;
-                let acc_hub = (t_hs - r_w * f_x - braking.t_hyd_front) / c.j_hub;
-                // body (§15.2); with coupling its speed is the input and this is what a body of
-                // inertia J_veh under T_res(v) would do (for the outputs a and jerk)
-                let acc_body = (r_w * f_x - t_res - braking.t_hyd_rear) / c.j_body;
+                // front hub: the front hydraulic brake (§17.1)
+                let load_h = t_hs - r_w * f_x;
+                let (t_brake_h, acc_hub) = if fr[WHEEL] == 0 {
+                    (load_h, 0.0)
+                } else {
+                    let tb = directed(braking.t_hyd_front, fr[WHEEL]);
+                    (tb, (t_hs - r_w * f_x - tb) / c.j_hub)
+                };
+                // body (§15.2): rear brake and resistance; with coupling its speed is the input
+                // and this is what a body of inertia J_veh would do (for the outputs a and jerk)
+                let load_b = r_w * f_x;
+                let (t_body, acc_body) = if self.coupling || fr[BODY] != 0 {
+                    let t_rear = if self.coupling {
+                        braking.t_hyd_rear
+                    } else {
+                        t_res = directed(self.vehicle.resistance_magnitude(v_body), fr[BODY]);
+                        directed(braking.t_hyd_rear, fr[BODY])
+                    };
+                    (t_res + t_rear, (r_w * f_x - t_res - t_rear) / c.j_body)
+                } else {
+                    let cap = braking.t_hyd_rear + rolling;
+                    t_res = if cap > 0.0 {
+                        load_b * rolling / cap
+                    } else {
+                        0.0
+                    };
+                    (load_b, 0.0)
+                };
                 let du = r_w * (w_hub - omega_body) - v_body.abs() / c.sigma * u;
                 dy[eh] = de_h;
                 dy[l.rate(eh)] = acc_hub - acc_wheel;
@@ -280,25 +326,55 @@ impl Model {
                     out.t_coupling = r_w * f_x;
                     out.dt_coupling = r_w * c.c_kappa / c.sigma * du;
                     out.t_hyd_body = braking.t_hyd_rear;
+                    out.friction[WHEEL] = FrictionPoint {
+                        speed: w_hub,
+                        load: load_h,
+                        capacity: braking.t_hyd_front.max(0.0),
+                        torque: -t_brake_h,
+                    };
+                    out.friction[BODY] = FrictionPoint {
+                        speed: omega_body,
+                        load: load_b,
+                        capacity: (braking.t_hyd_rear + rolling).max(0.0),
+                        torque: -t_body,
+                    };
                 }
-                work_rate = t_m * w_s - braking.t_hyd_front * w_hub;
+                work_rate = t_m * w_s - t_brake_h * w_hub;
                 work_rate -= if self.coupling {
                     // power into the outside body
                     r_w * f_x * omega_body
                 } else {
-                    (t_res + braking.t_hyd_rear) * omega_body
+                    t_body * omega_body
                 };
             }
             _ => {
-                let t_d = t_res + braking.t_hyd;
                 if self.coupling {
                     // the wheel (with the body) is outside: its motion is the input, and the
                     // output shaft delivers i0 T_sh to it
                     acc_wheel = acc_body_in;
                     work_rate = t_m * w_s - self.i0 * t_sh * w_w;
                 } else {
-                    acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
+                    let load = self.i0 * t_sh;
+                    let t_d = if fr[WHEEL] == 0 {
+                        let cap = braking.t_hyd + rolling;
+                        t_res = if cap > 0.0 { load * rolling / cap } else { 0.0 };
+                        acc_wheel = 0.0;
+                        load
+                    } else {
+                        t_res = directed(self.vehicle.resistance_magnitude(v_body), fr[WHEEL]);
+                        let t_d = t_res + directed(braking.t_hyd, fr[WHEEL]);
+                        acc_wheel = (self.i0 * t_sh - t_d) * self.inv.wheel;
+                        t_d
+                    };
                     work_rate = t_m * w_s - t_d * w_w;
+                    if FULL {
+                        out.friction[WHEEL] = FrictionPoint {
+                            speed: w_w,
+                            load,
+                            capacity: (braking.t_hyd + rolling).max(0.0),
+                            torque: -t_d,
+                        };
+                    }
                 }
                 if FULL {
                     out.t_coupling = self.i0 * t_sh;
@@ -319,8 +395,30 @@ impl Model {
             None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
         };
         self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
-        let (t_res_ref, _) = self.vehicle.resistance(self.vehicle.wheel_radius * w_ref);
-        let acc_ref = (self.i_tot * t_m_ref - t_res_ref - b_ref.t_hyd) * self.inv.eq;
+        let load_ref = self.i_tot * t_m_ref;
+        let (acc_ref, t_fric_ref) = if fr[REFERENCE] == 0 {
+            (0.0, load_ref)
+        } else {
+            let t_res_ref = directed(
+                self.vehicle
+                    .resistance_magnitude(self.vehicle.wheel_radius * w_ref),
+                fr[REFERENCE],
+            );
+            let t_f = t_res_ref + directed(b_ref.t_hyd, fr[REFERENCE]);
+            (
+                (self.i_tot * t_m_ref - t_res_ref - directed(b_ref.t_hyd, fr[REFERENCE]))
+                    * self.inv.eq,
+                t_f,
+            )
+        };
+        if FULL {
+            out.friction[REFERENCE] = FrictionPoint {
+                speed: w_ref,
+                load: load_ref,
+                capacity: (b_ref.t_hyd + rolling).max(0.0),
+                torque: -t_fric_ref,
+            };
+        }
 
         // positions' rates
         dy[..nq].copy_from_slice(qd);

@@ -43,6 +43,10 @@ pub struct Vehicle {
     pub motor_regen_torque: f64,
     /// Final pedal position of the internal ramp [-] (maps an outside pedal onto z).
     pub pedal_final: f64,
+    /// Upper speed of the regenerative fade v_fade,hi [m/s] (§17.2).
+    pub fade_high: f64,
+    /// Lower speed of the regenerative fade v_fade,lo [m/s] (§17.2).
+    pub fade_low: f64,
 }
 
 /// Braking quantities at one instant (spec §7), wheel-side torques in N·m.
@@ -98,6 +102,8 @@ impl Vehicle {
             motor_peak_torque: p.motor_peak_torque_Nm,
             motor_regen_torque: -p.motor_peak_regen_torque_Nm,
             pedal_final: p.pedal_final,
+            fade_high: p.regen_fade_high_kmh / 3.6,
+            fade_low: p.regen_fade_low_kmh / 3.6,
         }
     }
 
@@ -123,6 +129,22 @@ impl Vehicle {
             * sgn;
         let dt = self.wheel_radius * self.cd_area * 2.0 * vk.abs() * 3.6 / 21.15;
         (t, dt)
+    }
+
+    /// Magnitude of the driving resistance at the wheel r_w (m g f_r + C_D A v_kmh²/21.15)
+    /// [N·m] (§6); the resistance of a DOF slipping in direction s is s times this (§17.1).
+    #[inline]
+    pub fn resistance_magnitude(&self, v: f64) -> f64 {
+        let vk = 3.6 * v;
+        self.wheel_radius
+            * (self.mass * self.gravity * self.rolling_coeff + self.cd_area * vk * vk / 21.15)
+    }
+
+    /// Rolling-resistance torque at the wheel r_w m g f_r [N·m]: the part of the resistance
+    /// that can hold the car at rest (§17.1; the drag vanishes at v = 0).
+    #[inline]
+    pub fn rolling_torque(&self) -> f64 {
+        self.wheel_radius * self.mass * self.gravity * self.rolling_coeff
     }
 
     /// Braking severity z(t) = z_f clip((t − t0)/T_p, 0, 1) and dz/dt; the branch (before,
@@ -160,6 +182,21 @@ impl Vehicle {
         self.motor_regen_torque.min(self.motor_power / w)
     }
 
+    /// Regenerative fade factor λ(v) (§17.2, Eq. 17.3) at motor speed ω_s, with v = r_w ω_s /
+    /// i_tot the motor speed referred to the road: 1 at and above v_fade,hi, 0 at and below
+    /// v_fade,lo (and backwards), linear between.
+    #[inline]
+    pub fn regen_fade(&self, omega_sun: f64) -> f64 {
+        let v = self.wheel_radius * omega_sun / self.ratio_total;
+        if v >= self.fade_high {
+            1.0
+        } else if v <= self.fade_low {
+            0.0
+        } else {
+            (v - self.fade_low) / (self.fade_high - self.fade_low)
+        }
+    }
+
     /// Driving torque limit at motor speed ω_s: min(T_max, P/|ω_s|) [N·m].
     #[inline]
     pub fn drive_limit(&self, omega_sun: f64) -> f64 {
@@ -180,10 +217,22 @@ impl Vehicle {
         let df_front = dz * mg * (self.l_rear + 2.0 * z * self.cg_height) / l;
         let f_rear = f_b - f_front;
         let r = self.wheel_radius;
-        let demand = self.electric_share * f_front * r;
+        // electric share, faded out at low speed (§17.2): the hydraulic part takes over
+        let fade = self.regen_fade(omega_sun);
+        let (demand, d_demand) = if fade < 1.0 {
+            (
+                fade * self.electric_share * f_front * r,
+                fade * self.electric_share * df_front * r,
+            )
+        } else {
+            (
+                self.electric_share * f_front * r,
+                self.electric_share * df_front * r,
+            )
+        };
         let cap = self.ratio_total * self.regen_limit(omega_sun);
         let (electric_wheel, d_electric, limited) = if demand <= cap {
-            (demand, self.electric_share * df_front * r, false)
+            (demand, d_demand, false)
         } else {
             (cap, 0.0, true)
         };
