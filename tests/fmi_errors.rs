@@ -74,10 +74,11 @@ const CASES: &[Case] = &[
         needle: Some("v0"),
     },
     Case {
-        name: "v0 = 0",
-        run: |f| f.set_real(vr::V0, 0.0),
+        // v0 = 0 is a valid launch from rest (spec §17.4); a negative speed is refused
+        name: "v0 = -1 m/s",
+        run: |f| f.set_real(vr::V0, -1.0),
         status: ERROR,
-        needle: Some("initial_speed_kmh"),
+        needle: Some("v0"),
     },
     Case {
         name: "T_md = NaN",
