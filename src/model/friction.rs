@@ -112,7 +112,10 @@ impl super::Model {
         }
     }
 
-    /// The friction quantities of the braked DOFs at (t, y) under `run` (§17.1).
+    /// The friction quantities of the braked DOFs at (t, y) under `run` (§17.1), as the
+    /// right-hand side computes them (its `Outputs::friction`), without the gear meshes: the
+    /// loads come from the shaft, half-shaft and tyre states and the motor command, the
+    /// capacities from the braking command (with the fade of §17.2 and the hydraulic fill).
     pub fn friction_points(
         &self,
         run: &super::RunState,
@@ -120,10 +123,87 @@ impl super::Model {
         t_branch: f64,
         y: &[f64],
     ) -> [FrictionPoint; N_FRICTION] {
-        let mut dy = [0.0f64; 64];
-        let mut o = super::Outputs::default();
-        self.eval::<true>(run, t, t_branch, y, &mut dy[..self.layout.dim], &mut o);
-        o.friction
+        use super::Layout;
+        let l = self.layout;
+        let nq = l.nq;
+        let r_w = self.vehicle.wheel_radius;
+        let rolling = self.vehicle.rolling_torque();
+        let [w_wheel, w_body, w_ref] = self.friction_speeds(y);
+        let w_c = y[nq + Layout::PC];
+        let w_s = y[nq + Layout::ES] + (1.0 + self.rho) * w_c;
+        let pedal = run.inputs.brake_pedal.as_ref();
+        let mut b = self.vehicle.braking(t, t_branch, w_s, pedal);
+        let (t_cmd, dt_cmd) = self.motor_command(run, t, t_branch, w_s, &b);
+        let (t_m, dt_m) = match l.lag {
+            Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
+            None => (t_cmd, dt_cmd),
+        };
+        self.apply_hydraulic_fill(t_branch, &mut b, t_m, dt_m);
+        let e_w = y[l.ew()];
+        let de_w = y[nq + l.ew()];
+        let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);
+        let mut p = [FrictionPoint::default(); N_FRICTION];
+        let at = |speed: f64, load: f64, capacity: f64, mode: i8, slip: f64| FrictionPoint {
+            speed,
+            load,
+            capacity: capacity.max(0.0),
+            torque: if mode == 0 { -load } else { -slip },
+        };
+        let modes = &run.friction.mode;
+        match (self.compliance, l.body) {
+            (Some(c), Some(ib)) => {
+                let e_h = y[l.eh()];
+                let de_h = y[nq + l.eh()];
+                let t_hs = -(c.k_hs * e_h + c.c_hs * de_h);
+                let f_x = c.c_kappa / c.sigma * y[ib + 1];
+                p[WHEEL] = at(
+                    w_wheel,
+                    t_hs - r_w * f_x,
+                    b.t_hyd_front,
+                    modes[WHEEL],
+                    directed(b.t_hyd_front, modes[WHEEL]),
+                );
+                let v = r_w * w_body;
+                p[BODY] = at(
+                    w_body,
+                    r_w * f_x,
+                    b.t_hyd_rear + rolling,
+                    modes[BODY],
+                    directed(self.vehicle.resistance_magnitude(v), modes[BODY])
+                        + directed(b.t_hyd_rear, modes[BODY]),
+                );
+            }
+            _ => {
+                let v = r_w * w_wheel;
+                p[WHEEL] = at(
+                    w_wheel,
+                    self.i0 * t_sh,
+                    b.t_hyd + rolling,
+                    modes[WHEEL],
+                    directed(self.vehicle.resistance_magnitude(v), modes[WHEEL])
+                        + directed(b.t_hyd, modes[WHEEL]),
+                );
+            }
+        }
+        // rigid reference (§8, §16.7): its own speed, power cap and resistance
+        let w_s_ref = w_ref * self.i_tot;
+        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref, pedal);
+        let (t_m_ref, dt_m_ref) = match l.lag {
+            Some(_) => (t_m, 0.0),
+            None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
+        };
+        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        p[REFERENCE] = at(
+            w_ref,
+            self.i_tot * t_m_ref,
+            b_ref.t_hyd + rolling,
+            modes[REFERENCE],
+            directed(
+                self.vehicle.resistance_magnitude(r_w * w_ref),
+                modes[REFERENCE],
+            ) + directed(b_ref.t_hyd, modes[REFERENCE]),
+        );
+        p
     }
 
     /// Speeds of the braked DOFs at y [rad/s] (wheel or hub, body, reference), as the
@@ -153,6 +233,51 @@ impl super::Model {
             (BODY, Some(ib)) => y[ib] = 0.0,
             (REFERENCE, _) => y[l.w_ref] = 0.0,
             _ => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Model, RunState};
+    use crate::params::Params;
+
+    /// The mesh-free [`Model::friction_points`] agrees with the right-hand side's own
+    /// friction quantities (stuck DOFs: load, capacity, reaction), both parameter sets, with
+    /// the pedal on, on a perturbed state.
+    #[test]
+    fn fast_friction_points_match_the_right_hand_side() {
+        for base in [Params::reference(), Params::compliant()] {
+            let mut p = base;
+            p.initial_speed_kmh = 3.0;
+            let m = Model::new(&p).unwrap();
+            let mut y = m.initial_state();
+            for (i, v) in y.iter_mut().enumerate() {
+                *v *= 1.0 + 1e-3 * (i as f64).sin();
+            }
+            for modes in [[1, 1, 1], [0, 0, 0], [-1, 0, 1]] {
+                let mut run = RunState::initial(&m);
+                run.friction.mode = modes;
+                for t in [0.1, 0.3, 0.7] {
+                    let fast = m.friction_points(&run, t, t + 1e-12 * (1.0 + t), &y);
+                    let full = m.outputs_at(&run, t, &y).friction;
+                    for k in 0..N_FRICTION {
+                        if !m.friction_watched(k) {
+                            continue;
+                        }
+                        let (a, b) = (fast[k], full[k]);
+                        let close = |x: f64, z: f64| (x - z).abs() <= 1e-12 * (1.0 + z.abs());
+                        assert!(
+                            close(a.speed, b.speed)
+                                && close(a.load, b.load)
+                                && close(a.capacity, b.capacity)
+                                && (modes[k] != 0 || close(a.torque, b.torque)),
+                            "t = {t}, modes {modes:?}, DOF {k}: {a:?} vs {b:?}"
+                        );
+                    }
+                }
+            }
         }
     }
 }

@@ -69,7 +69,7 @@ impl Model {
 
     /// Motor torque command (shaper, then the motor envelope) and its rate.
     #[inline(always)]
-    fn motor_command(
+    pub(super) fn motor_command(
         &self,
         run: &RunState,
         t: f64,
