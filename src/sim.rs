@@ -815,6 +815,19 @@ impl Simulation {
         if !s.t.is_finite() || s.t < 0.0 || s.y.iter().any(|x| !x.is_finite()) {
             return Err(SimError::BadState("non-finite time or state value".into()));
         }
+        let f_cap = match s.step_cap_hz {
+            Some(f) if f.is_finite() && f > 0.0 => f,
+            Some(f) => return Err(SimError::BadState(format!("step-cap frequency {f}"))),
+            None => self.model.mesh_frequency().max(self.f_floor),
+        };
+        if let Some(fr) = s.friction {
+            if fr.mode.iter().any(|&m| !(-1..=1).contains(&m)) {
+                return Err(SimError::BadState(format!(
+                    "stick/slip modes {:?}",
+                    fr.mode
+                )));
+            }
+        }
         self.solver.restore_state(&s.solver)?;
         self.t = s.t;
         self.y.copy_from_slice(&s.y);
@@ -827,11 +840,6 @@ impl Simulation {
             .map(|init| s.shaper.unwrap_or(init));
         self.run.inputs = s.inputs;
         self.run.friction = s.friction.unwrap_or_default();
-        let f_cap = match s.step_cap_hz {
-            Some(f) if f.is_finite() && f > 0.0 => f,
-            Some(f) => return Err(SimError::BadState(format!("step-cap frequency {f}"))),
-            None => self.model.mesh_frequency().max(self.f_floor),
-        };
         self.f_cap = f_cap;
         self.solver
             .set_max_step(self.settings.max_step_mesh_fraction / f_cap)?;

@@ -270,3 +270,33 @@ fn low_speed_costs_no_more_than_80_kmh() {
         assert!(c0 <= c80, "{name}: at rest {c0} > 80 km/h {c80}");
     }
 }
+
+/// §17.1: the stick/slip modes are part of the saved state: a run continued from a snapshot
+/// taken while the car stops and is held gives the same bits as the uninterrupted run.
+#[test]
+fn save_and_restore_through_a_stop_is_bit_identical() {
+    for base in [Params::reference(), Params::compliant()] {
+        let mut p = base;
+        p.initial_speed_kmh = 7.2;
+        let mut a = Simulation::new(&p).unwrap();
+        a.advance_to(1.0).unwrap();
+        let snap = a.save_state();
+        a.advance_to(1.5).unwrap();
+        assert!(a.friction().mode.contains(&0), "the car is held by 1.5 s");
+        let mut b = Simulation::new(&p).unwrap();
+        b.restore_state(&snap).unwrap();
+        b.advance_to(1.5).unwrap();
+        assert_eq!(a.friction(), b.friction());
+        let bits = |s: &Simulation| {
+            s.state_vector()
+                .iter()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        // a snapshot with an invalid mode is refused
+        let mut bad = snap.clone();
+        bad.friction = Some(pgep::model::friction::Friction { mode: [2, 0, 0] });
+        assert!(b.restore_state(&bad).is_err());
+    }
+}
