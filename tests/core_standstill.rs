@@ -300,3 +300,49 @@ fn save_and_restore_through_a_stop_is_bit_identical() {
         assert!(b.restore_state(&bad).is_err());
     }
 }
+
+/// §17.2/§8: in the fade band the analytic jerk includes the rate of the fading electric share
+/// (the hydraulic torque rises as the motor slows): it matches the central difference of the
+/// acceleration output; a held car has zero jerk.
+#[test]
+fn jerk_in_the_fade_band_and_at_rest() {
+    let mut p = Params::reference();
+    p.initial_speed_kmh = 9.0;
+    p.mesh_stiffness_model = StiffnessModel::None;
+    let mut sim = Simulation::new(&p).unwrap();
+    let h = 1e-5;
+    let mut checked = 0;
+    let mut k = 0u64;
+    while sim.time() < 2.0 {
+        k += 1;
+        let t = k as f64 * 0.05;
+        sim.advance_to(t).unwrap();
+        let o = sim.outputs();
+        let v_kmh = o.w_sun * 0.289 / sim.model().i_tot * 3.6;
+        if sim.friction().mode[WHEEL] == 0 {
+            assert_eq!(o.jerk, 0.0, "t = {t}: held car with jerk {}", o.jerk);
+            continue;
+        }
+        if !(t > 0.6 && v_kmh > 5.2 && v_kmh < 9.8) {
+            continue;
+        }
+        let s0 = sim.save_state();
+        let a = |dt: f64| {
+            let mut s = Simulation::new(&p).unwrap();
+            s.restore_state(&s0).unwrap();
+            s.advance_to(t + dt).unwrap();
+            s.outputs().a
+        };
+        let (a1, a2, a3, a4) = (a(h), a(2.0 * h), a(3.0 * h), a(4.0 * h));
+        // one-sided 4-point difference on the right (the state is smooth after t)
+        let a0 = o.a;
+        let fd = (-25.0 * a0 + 48.0 * a1 - 36.0 * a2 + 16.0 * a3 - 3.0 * a4) / (12.0 * h);
+        assert!(
+            (fd - o.jerk).abs() < 0.02 * o.jerk.abs().max(1.0),
+            "t = {t}, {v_kmh} km/h: jerk {} vs {fd}",
+            o.jerk
+        );
+        checked += 1;
+    }
+    assert!(checked >= 2, "{checked} points in the fade band");
+}

@@ -1,7 +1,7 @@
 //! The outputs at a point of the trajectory (spec §8, §15.4): one struct for the samples, the
 //! FMU outputs and the metrics, filled by the right-hand side and completed here.
 
-use super::friction::{FrictionPoint, N_FRICTION};
+use super::friction::{FrictionPoint, BODY, N_FRICTION, WHEEL};
 use super::layout::Layout;
 use super::rhs::RunState;
 use super::vehicle::Braking;
@@ -142,6 +142,13 @@ impl Model {
         {
             dt_hyd += -self.i_tot * self.vehicle.motor_power * acc_sun / (w_s * w_s);
         }
+        // ... and the regenerative fade's (§17.2): dλ/dt = (r_w ω̇_s / i_tot)/(v_hi − v_lo)
+        let veh = &self.vehicle;
+        let v_m = r_w * w_s / self.i_tot;
+        if !b.motor_limited && v_m > veh.fade_low && v_m < veh.fade_high {
+            let dlam = r_w * acc_sun / self.i_tot / (veh.fade_high - veh.fade_low);
+            dt_hyd -= veh.electric_share * b.f_front * r_w * dlam;
+        }
         let (v, a, jerk, v_hub, t_hs, f_x) = match (self.compliance, l.body) {
             (Some(c), Some(ib)) => {
                 let v = r_w * y[ib];
@@ -172,6 +179,12 @@ impl Model {
         };
         // the right-hand side filled `o` (torques, deflections, forces, accelerations, and the
         // §15 / coupling quantities); complete the vehicle-level outputs
+        // a body held at rest (§17.1) has no jerk
+        let held = match l.body {
+            Some(_) => run.friction.mode[BODY] == 0,
+            None => run.friction.mode[WHEEL] == 0,
+        };
+        let jerk = if held && !self.coupling { 0.0 } else { jerk };
         o.t = t;
         o.v = v;
         o.a = a;
