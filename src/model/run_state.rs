@@ -1,7 +1,9 @@
 //! The runtime state of a simulation that the constant [`Model`] reads: the outside inputs in
-//! force and the discrete state of a stateful shaper. [`crate::sim::Simulation`] owns it and
+//! force, the discrete state of a stateful shaper and the stick/slip modes of the braked DOFs
+//! (§17.1). [`crate::sim::Simulation`] owns it and
 //! hands it to the right-hand side ([`super::rhs`]) and the outputs ([`super::outputs`]).
 
+use super::friction::Friction;
 use super::Model;
 use crate::inputs::Inputs;
 use crate::shaper::DiscreteState;
@@ -15,15 +17,22 @@ pub struct RunState {
     pub inputs: Inputs,
     /// Discrete state of a stateful shaper; `None` for the stateless shapers.
     pub shaper: Option<DiscreteState>,
+    /// Stick/slip mode of the braked DOFs (§17.1).
+    pub friction: Friction,
 }
 
 impl RunState {
     /// The state at the start of a run of `model`: no outside inputs, the shaper's initial
-    /// discrete state.
+    /// discrete state, the braked DOFs slipping forwards (at rest, v0 = 0: stuck, §17.4).
     pub fn initial(model: &Model) -> Self {
         RunState {
             inputs: Inputs::default(),
             shaper: model.shaper.initial_state(),
+            friction: if model.omega_wheel0 == 0.0 {
+                Friction::at_rest()
+            } else {
+                Friction::default()
+            },
         }
     }
 }

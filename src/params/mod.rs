@@ -289,6 +289,14 @@ pub struct Params {
     /// compliance (the §15 tyre with `driveline_compliance`, else the output shaft k_w, c_w).
     #[serde(default)]
     pub vehicle_coupling: bool,
+    /// Regenerative-braking fade (spec §17.2): upper speed of the linear fade; at and above it
+    /// the full regenerative command applies [km/h].
+    #[serde(default = "d_regen_fade_high")]
+    pub regen_fade_high_kmh: f64,
+    /// Regenerative-braking fade (spec §17.2): lower speed of the linear fade; at and below it
+    /// (and backwards) no regenerative torque, the hydraulic brake takes the whole demand [km/h].
+    #[serde(default = "d_regen_fade_low")]
+    pub regen_fade_low_kmh: f64,
 }
 
 fn default_shaper() -> ShaperKind {
@@ -329,6 +337,12 @@ fn d_hold_torque() -> f64 {
 }
 fn d_lash_delay() -> f64 {
     0.010
+}
+fn d_regen_fade_high() -> f64 {
+    10.0
+}
+fn d_regen_fade_low() -> f64 {
+    5.0
 }
 fn d_max_steps_per_call() -> u32 {
     200_000
@@ -455,7 +469,7 @@ mod tests {
         a.sort();
         b.sort();
         assert_eq!(a, b);
-        assert_eq!(keys.len(), 112);
+        assert_eq!(keys.len(), 114);
     }
 
     #[test]

@@ -229,6 +229,17 @@ impl Params {
                 ));
             }
         }
+        // the regenerative fade band (§17.2): low <= high
+        if self.regen_fade_low_kmh > self.regen_fade_high_kmh {
+            return Err(out_of_range(
+                "regen_fade_low_kmh",
+                format!("{} km/h", fmt_num(self.regen_fade_low_kmh)),
+                format!(
+                    "0..regen_fade_high_kmh = {} km/h",
+                    fmt_num(self.regen_fade_high_kmh)
+                ),
+            ));
+        }
         // the MD torque and the two-stage hold torque lie inside the motor envelope (§7, §15.8)
         let (lo, hi) = (self.motor_peak_regen_torque_Nm, self.motor_peak_torque_Nm);
         for (k, x) in [

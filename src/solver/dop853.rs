@@ -252,6 +252,17 @@ impl Dop853 {
         Ok(())
     }
 
+    /// Change the largest step size (finite, > 0); the step-size history is kept.
+    pub fn set_max_step(&mut self, h: f64) -> Result<(), SolverError> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(SolverError::InvalidOptions(format!(
+                "max_step = {h} must be finite and > 0"
+            )));
+        }
+        self.opts.max_step = h;
+        Ok(())
+    }
+
     /// Controller parameters.
     pub fn controller(&self) -> &ControllerParams {
         &self.ctrl
@@ -411,7 +422,7 @@ impl Dop853 {
             h_next = h_next.min(self.opts.max_step);
             self.accept(sys, t, y, &at, err, h_next, event_k, n_ev, &mut on_step);
             run.accepted();
-            if at.last {
+            if at.last || sys.stop_requested() {
                 return Ok(());
             }
         }

@@ -160,6 +160,12 @@ pub trait OdeSystem {
     /// Event functions g_k(t, y); a sign change of any g_k inside a step is an event (e.g. a
     /// backlash contact change).
     fn events(&self, _t: f64, _y: &[f64], _g: &mut [f64]) {}
+    /// Polled after every accepted step (after `on_step`): `true` ends the
+    /// [`Dop853::integrate`] call there, before `t_end` (e.g. a mode switch the caller must
+    /// apply first). Default: never.
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// Options of [`Dop853`].

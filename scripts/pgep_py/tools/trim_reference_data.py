@@ -16,8 +16,11 @@ What it does
 * `spec/pgep-reference.toml`, `spec/pgep-compliant.toml` are copied byte for byte into
   `src/data/` (the one copy: the crate compiles them in, pgep_py.params reads them);
 * `spec/model-spec.md`, `spec/fmu-interface.md` are copied byte for byte into
-  `modelDescription/documentation/` (the texts the code's `§N` references cite; the packer
-  tests/examples/pgep_pack.rs ships them in the FMU's documentation/ folder).
+  `modelDescription/documentation/` (the texts the code's `§N` references cite; `pgep pack`
+  ships them in the FMU's documentation/ folder).
+* The project's own extensions of these files (the spec's §17 and later, the parameter keys
+  they add to the TOMLs) stand after an EXTENSION_MARKER line at the end of the repository's
+  copy; a refresh copies the shared text and appends that part unchanged.
 * The four reference runs are rewritten with a fixed column selection (by header name, in
   the order below); every row is kept (1e-4 s grid) and every value is copied as the
   original text (7 significant digits), so no precision is lost or invented.
@@ -65,6 +68,37 @@ COPIES = [
     ("spec", ["pgep-reference.toml", "pgep-compliant.toml"], os.path.join("src", "data")),
     ("spec", ["model-spec.md", "fmu-interface.md"], os.path.join("modelDescription", "documentation")),
 ]
+
+
+#: the line after which a repository copy holds the project's own extensions (kept on refresh)
+EXTENSION_MARKERS = (
+    "<!-- project extensions below: not in the shared spec; "
+    "`python -m pgep_py.tools.trim_reference_data` keeps them -->",
+    "# ---- project extensions below: not in the shared spec; "
+    "`python -m pgep_py.tools.trim_reference_data` keeps them",
+)
+
+
+def extensions(path: str) -> str:
+    """The project's extension block of a repository copy (from its marker line to the end),
+    or "" when the file has none."""
+    if not os.path.exists(path):
+        return ""
+    text = open(path, encoding="utf-8").read()
+    for m in EXTENSION_MARKERS:
+        i = text.find("\n" + m + "\n")
+        if i >= 0:
+            return text[i + 1:]
+    return ""
+
+
+def copy_keeping_extensions(src: str, dst: str) -> None:
+    """Copies the shared file byte for byte, then re-appends the project's extension block."""
+    ext = extensions(dst)
+    shutil.copyfile(src, dst)
+    if ext:
+        with open(dst, "a", encoding="utf-8") as f:
+            f.write("\n" + ext)
 
 
 def sha256(path: str) -> str:
@@ -119,7 +153,7 @@ def main(argv: list[str]) -> int:
         for name in names:
             src = os.path.join(args.shared, sub, name)
             dst = os.path.join(folder, name)
-            shutil.copyfile(src, dst)
+            copy_keeping_extensions(src, dst)
             label = name if dest is None else f"{dest}/{name}".replace(os.sep, "/")
             sums.append(f"{sha256(src)}  source:{sub}/{name}")
             sums.append(f"{sha256(dst)}  {label}")
