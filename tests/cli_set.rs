@@ -67,8 +67,8 @@ fn set_errors_are_plain_words_with_the_allowed_values() {
             "vehicle_mass_kg` = 1e30 kg is out of range: allowed 100..100000 kg",
         ),
         (
-            "v0=0",
-            "v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s",
+            "v0=-1",
+            "v0 = -1 m/s is outside [0, 83.33333333333333] m/s",
         ),
         (
             "shaper=fast",

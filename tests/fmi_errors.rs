@@ -147,10 +147,10 @@ const CASES: &[Case] = &[
         needle: Some("motor_rotor_inertia = 1000 kg.m2 is outside [0, 10] kg.m2"),
     },
     Case {
-        name: "v0 = 0 (below the declared min, launch from rest)",
-        run: |f| f.set_real(vr::V0, 0.0),
+        name: "v0 = 100 m/s (above the declared max; 0 is a launch from rest, §17.4)",
+        run: |f| f.set_real(vr::V0, 100.0),
         status: ERROR,
-        needle: Some("v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s"),
+        needle: Some("v0 = 100 m/s is outside [0, 83.33333333333333] m/s"),
     },
     Case {
         name: "T_md inside the declared range but outside the motor envelope",

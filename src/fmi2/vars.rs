@@ -314,7 +314,7 @@ mod tests {
     }
 
     /// One source for the ranges: every numeric parameter declares min and max, and they are the
-    /// range `Params::validate` enforces on its key (m/s ↔ km/h for `v0`); the enum parameters
+    /// range `Params::validate` enforces on its key (m/s ↔ km/h for the `_kmh` keys); the enum parameters
     /// declare exactly their code range. Checked both on the tables and by setting each bound and
     /// just past it through the setter: the bounds are accepted (unless a cross-field rule of
     /// the default set forbids it), the values past them refused.
@@ -338,7 +338,8 @@ mod tests {
             n += 1;
             let (lo, hi) = (v.min.expect("min"), v.max.expect("max"));
             let r = range_of(key).unwrap_or_else(|| panic!("{}: no range for {key}", v.name));
-            let scale = if key == "initial_speed_kmh" { 3.6 } else { 1.0 };
+            // conv = "kmh": the FMU value is m/s, the key (and its range) km/h
+            let scale = if key.ends_with("_kmh") { 3.6 } else { 1.0 };
             assert_eq!(
                 (r.lo, r.hi, r.lo_open),
                 (lo * scale, hi * scale, false),
@@ -358,6 +359,10 @@ mod tests {
                 match try_set(b) {
                     Ok(()) => {}
                     Err(e) if envelope.contains(&v.name) && e.contains("envelope") => {}
+                    // the fade band's cross-field rule low <= high (§17.2)
+                    Err(e)
+                        if v.name.starts_with("regen_fade")
+                            && e.contains("regen_fade_high_kmh") => {}
                     Err(e) => panic!("{} = {b} (a declared bound) refused: {e}", v.name),
                 }
             }
