@@ -1,3 +1,5 @@
+// ~1100 lines: one program over the one variable table (parsing and checks, then the XML, Rust-table,
+// parameter-range and HTML writers that must agree); the writers could move to #[path] modules.
 //! Build script: turns THE variable table `modelDescription/variables.toml` into everything the
 //! FMU needs, so that the variables exist in exactly one place.
 //!
