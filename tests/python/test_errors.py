@@ -137,7 +137,7 @@ def test_v0_not_finite(slave, value):
     ("vehicle_mass", 1e30, "vehicle_mass = 1e30 kg is outside [100, 100000] kg"),
     ("vehicle_mass", 50.0, "vehicle_mass = 50 kg is outside [100, 100000] kg"),
     ("frontal_area", 25.0, "frontal_area = 25 m2 is outside [0, 20] m2"),
-    ("v0", 0.0, "v0 = 0 m/s is outside [0.25, 83.33333333333333] m/s"),
+    ("v0", -1.0, "v0 = -1 m/s is outside [0, 83.33333333333333] m/s"),
     ("tsrbm_dt", 0.0, "tsrbm_dt = 0 s is outside [0.001, 5] s"),
     ("N", 9, "N = 9 is outside [1, 8]"),
 ])
@@ -161,9 +161,11 @@ def test_every_numeric_parameter_declares_min_and_max(model_description):
 
 
 def test_declared_bounds_are_accepted(model_description, unzipdir):
-    """Setting a parameter to its declared min or max is accepted (except where the default
-    motor envelope forbids it: T_md, lash_hold_torque and the envelope itself)."""
-    envelope = {"T_md", "lash_hold_torque", "motor_peak_torque", "motor_peak_regen_torque"}
+    """Setting a parameter to its declared min or max is accepted (except where a cross-field
+    rule of the default set forbids it: the motor envelope for T_md, lash_hold_torque and the
+    envelope itself; the regenerative fade band low <= high, spec §17.2)."""
+    envelope = {"T_md", "lash_hold_torque", "motor_peak_torque", "motor_peak_regen_torque",
+                "regen_fade_high", "regen_fade_low"}
     refused = []
     for v in model_description.modelVariables:
         if v.causality != "parameter" or v.type not in ("Real", "Integer") or v.name in envelope:
