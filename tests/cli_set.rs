@@ -66,10 +66,7 @@ fn set_errors_are_plain_words_with_the_allowed_values() {
             "vehicle_mass_kg=1e30",
             "vehicle_mass_kg` = 1e30 kg is out of range: allowed 100..100000 kg",
         ),
-        (
-            "v0=-1",
-            "v0 = -1 m/s is outside [0, 83.33333333333333] m/s",
-        ),
+        ("v0=-1", "v0 = -1 m/s is outside [0, 83.33333333333333] m/s"),
         (
             "shaper=fast",
             "allowed 0 = conventional, 1 = tsrbm, 2 = rate_limit",

@@ -4,22 +4,11 @@
 //! reached only through [`Instance::run`].
 
 use super::instance::Instance;
-use super::machine::{Fail, FmiResult, Func, Mode, Status, N_INPUTS};
+use super::machine::{Fail, FmiResult, Func, Mode, Status};
 use super::vars::{self, Access, Causality, InputSlot, Value, VarType, Variable};
 use crate::inputs::{Inputs, Ramp};
 use crate::params::ShaperKind;
 use crate::sim::{Outputs, Simulation};
-
-/// Start values of the inputs (from the variable table).
-pub(super) fn input_starts() -> [f64; N_INPUTS] {
-    let mut u = [0.0; N_INPUTS];
-    for v in vars::VARIABLES.iter() {
-        if let (Access::Input { slot }, Some(Value::Real(x))) = (v.access, v.start) {
-            u[slot.index()] = x;
-        }
-    }
-    u
-}
 
 impl Instance {
     // ------------------------------------------------------------------ get / set

@@ -14,11 +14,10 @@
 //! `pub(super)`, so a Rust caller cannot bypass the state machine. (FMI functions without a
 //! Rust method are reachable through the C ABI only.)
 
-use super::access::input_starts;
 use super::logging::{
     all_cats, LogSink, CAT_BACKLASH, CAT_DISCARD, CAT_ERROR, CAT_FATAL, CAT_SOLVER, CAT_WARNING,
 };
-use super::machine::{status_kind, Fail, FmiResult, Func, Mode, Status, N_INPUTS};
+use super::machine::{input_starts, status_kind, Fail, FmiResult, Func, Mode, Status, N_INPUTS};
 use super::state::{self, Snapshot};
 use super::uri::resource_path;
 use super::vars::{self, InputSlot, GUID};

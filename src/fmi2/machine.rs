@@ -3,6 +3,8 @@
 //! a function body returns ([`Status`], [`Fail`], [`FmiResult`]). `Instance::run`
 //! applies the table; [`super::state`] serialises the mode. Knows nothing of the model.
 
+use super::vars::{self, Access, Value};
+
 /// fmi2Status.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -265,3 +267,14 @@ pub type FmiResult = Result<Status, Fail>;
 
 /// Number of FMU inputs.
 pub const N_INPUTS: usize = 3;
+
+/// Start values of the inputs (from the variable table).
+pub(super) fn input_starts() -> [f64; N_INPUTS] {
+    let mut u = [0.0; N_INPUTS];
+    for v in vars::VARIABLES.iter() {
+        if let (Access::Input { slot }, Some(Value::Real(x))) = (v.access, v.start) {
+            u[slot.index()] = x;
+        }
+    }
+    u
+}

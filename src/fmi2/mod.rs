@@ -21,6 +21,7 @@ pub mod boundary;
 #[allow(unsafe_code)]
 pub mod exports;
 pub mod instance;
+mod instance_log;
 pub mod logging;
 pub mod machine;
 pub mod state;
