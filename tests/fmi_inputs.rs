@@ -381,3 +381,81 @@ fn output_derivatives_are_the_time_derivatives_of_the_outputs() {
         f.free_state(st);
     }
 }
+
+/// Reproducer 1 of the drive-cycle review: a pedal value set once with a rate continues on its
+/// rate over the following steps (README: "a value not re-sent continues on its rate"). At
+/// t = 0.2 s: brake_pedal = 0 with rate 1/s; after one 1 ms step z = z_f/pedal_final · 0.001 =
+/// 0.0011667, after the second 0.0023333 (it stayed at 0.0011667 before the fix).
+#[test]
+fn an_input_not_re_sent_continues_on_its_rate() {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "pedal rate");
+    assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
+    f.init(Some(1.0));
+    for k in 0..200 {
+        assert_eq!(f.step(k as f64 * 1e-3, 1e-3), OK);
+    }
+    assert_eq!(f.set_real(vr::BRAKE_PEDAL, 0.0), OK);
+    assert_eq!(set_der(&f, vr::BRAKE_PEDAL, 1.0), OK);
+    let g = 0.35 / PEDAL_FINAL; // z_f / pedal_final
+    for k in 1..=3 {
+        let t = 0.2 + (k - 1) as f64 * 1e-3;
+        assert_eq!(f.step(t, 1e-3), OK);
+        let [z, u] = f.reals(&[vr::Z, vr::BRAKE_PEDAL])[..] else {
+            unreachable!()
+        };
+        let want = k as f64 * 1e-3;
+        assert!((u - want).abs() < 1e-15, "step {k}: pedal {u}, want {want}");
+        assert!(
+            (z - g * want).abs() < 1e-12,
+            "step {k}: z {z}, want {}",
+            g * want
+        );
+    }
+}
+
+/// Reproducer 2: v_body = 22 m/s with rate −1 m/s² drives the coupled body 21.999, 21.998,
+/// 21.997 m/s after 1, 2, 3 ms (it stayed at 21.999 before the fix).
+#[test]
+fn a_body_speed_ramp_continues_over_steps() {
+    let fmi = Fmi::load();
+    let f = Fmu::new(&fmi, "v_body rate");
+    assert_eq!(f.set_bool(vr::DRIVELINE_COMPLIANCE, true), OK);
+    assert_eq!(f.set_bool(vr::VEHICLE_COUPLING, true), OK);
+    assert_eq!(f.setup(Some(1.0)), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.set_real(vr::V_BODY, 22.0), OK);
+    assert_eq!(f.exit(), OK, "{:?}", f.errors());
+    assert_eq!(set_der(&f, vr::V_BODY, -1.0), OK);
+    for k in 1..=3 {
+        assert_eq!(f.step((k - 1) as f64 * 1e-3, 1e-3), OK);
+        let v = f.reals(&[vr::V])[0];
+        let want = 22.0 - k as f64 * 1e-3;
+        assert!((v - want).abs() < 1e-12, "step {k}: v {v}, want {want}");
+    }
+}
+
+/// Reproducer 3: setting one input never changes another. With the pedal on its ramp (value and
+/// rate sent at t = 0.2 s), fmi2SetReal(T_m_cmd, 0) before the next step leaves z on the ramp
+/// (it dropped z to 0 before the fix), the same bits as without that call.
+#[test]
+fn setting_one_input_leaves_the_others() {
+    let fmi = Fmi::load();
+    let run = |touch_other: bool| {
+        let f = Fmu::new(&fmi, "independent inputs");
+        assert_eq!(f.set_bool(vr::USE_BRAKE_PEDAL_INPUT, true), OK);
+        f.init(Some(1.0));
+        assert_eq!(f.step(0.0, 0.2), OK);
+        assert_eq!(f.set_real(vr::BRAKE_PEDAL, 0.0), OK);
+        assert_eq!(set_der(&f, vr::BRAKE_PEDAL, 1.0), OK);
+        assert_eq!(f.step(0.2, 1e-3), OK);
+        if touch_other {
+            assert_eq!(f.set_real(vr::T_M_CMD, 0.0), OK);
+        }
+        assert_eq!(f.step(0.201, 1e-3), OK);
+        f.reals(&[vr::Z, vr::V, vr::BRAKE_PEDAL])
+    };
+    let (a, b) = (run(false), run(true));
+    assert!((a[0] - 0.35 / PEDAL_FINAL * 2e-3).abs() < 1e-12, "{a:?}");
+    assert_eq!(a, b, "T_m_cmd changed the pedal's outputs");
+}

@@ -21,6 +21,7 @@ use super::machine::{input_starts, status_kind, Fail, FmiResult, Func, Mode, Sta
 use super::state::{self, Snapshot};
 use super::uri::resource_path;
 use super::vars::{self, InputSlot, GUID};
+use crate::inputs::Ramp;
 use crate::params::Params;
 use crate::sim::{Outputs, SimError, Simulation, SolverSettings};
 use crate::solver::SolverStats;
@@ -436,6 +437,20 @@ impl Instance {
         let res = sim.advance_to(target);
         let reached = sim.time();
         let stats1: Option<SolverStats> = log_solver.then(|| sim.stats());
+        // an input not re-sent continues on its rate (canInterpolateInputs): the stored value
+        // becomes the value at the reached time, exactly as the step's ramp gave it, so the next
+        // step's ramp is the same line (no restart) and a getter returns the current value
+        for (u, &r) in self.inputs.iter_mut().zip(&self.input_rates) {
+            if r != 0.0 {
+                *u = Ramp {
+                    t_ref: now,
+                    value: *u,
+                    rate: r,
+                }
+                .at(reached)
+                .0;
+            }
+        }
         self.outputs = None;
         self.last_successful_time = reached;
         if let (Some(a), Some(b)) = (stats0, stats1) {
