@@ -13,6 +13,7 @@ use pgep::optimize::{
 };
 use pgep::params::Params;
 use pgep::params::ShaperKind;
+use pgep::sim::{Simulation, SolverSettings};
 use std::path::PathBuf;
 
 /// Arguments of `pgep optimize`.
@@ -104,6 +105,21 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
         })
         .collect::<Result<Vec<Vec<f64>>, AppError>>()?;
     let out = &a.out;
+    // the expected duration, before the run: one candidate-length run of the set at the
+    // screening tolerance, times the evaluations, over the threads
+    let evaluations = a.pop * (a.gens + 1);
+    let t_eval = time_one_evaluation(&params, a.rtol_screen)?;
+    let expected = expected_duration(evaluations, t_eval, jobs);
+    eprintln!(
+        "{}: population {} over {} generations (with the initial one): at most {evaluations} \
+         screening runs of ~{t_eval:.2} s on {jobs} threads, expected ~{expected:.0} s \
+         (~{:.1} min) plus the final re-run at rtol {:e}; the bar shows the ETA",
+        if a.pareto { "NSGA-II" } else { "GA" },
+        a.pop,
+        a.gens + 1,
+        expected / 60.0,
+        a.rtol_final
+    );
     if a.pareto {
         let s = Nsga2Settings {
             population: a.pop,
@@ -167,6 +183,28 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
     );
     print!("{}", rep.summary());
     Ok(())
+}
+
+/// Wall time [s] of one run of `params` over the candidate runs' span (t = 0 to the end of the
+/// last metric window) at the screening tolerance.
+fn time_one_evaluation(params: &Params, rtol: f64) -> Result<f64, AppError> {
+    let t_end = [
+        params.metric_jerk_window_s[1],
+        params.metric_arp_window_long_s[1],
+        params.metric_speed_window_s[1],
+    ]
+    .into_iter()
+    .fold(0.0, f64::max);
+    let start = std::time::Instant::now();
+    let mut sim = Simulation::with_settings(params, SolverSettings::with_rtol(params, rtol))
+        .map_err(|e| AppError::Usage(format!("cannot build the model: {e}")))?;
+    let _ = sim.run_sampled(t_end, 1e-5);
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Expected wall time [s] of `evaluations` runs of `t_eval` seconds each on `jobs` threads.
+fn expected_duration(evaluations: usize, t_eval: f64, jobs: usize) -> f64 {
+    evaluations as f64 * t_eval / jobs.max(1) as f64
 }
 
 /// Parses a decision variable `KEY=LO:HI` (a known parameter key, finite LO < HI).
