@@ -96,23 +96,6 @@ fn start_time_continues_the_absolute_scenario() {
     );
 }
 
-/// Integrator steps (accepted + rejected) that the `logSolver` line of the last fmi2DoStep
-/// reports.
-fn steps_of_last_step(f: &Fmu) -> u64 {
-    let line = f
-        .msgs()
-        .into_iter()
-        .rev()
-        .find(|m| m.category == "logSolver" && m.message.contains("fmi2DoStep"))
-        .expect("logSolver line of fmi2DoStep");
-    // "fmi2DoStep a -> b: N accepted, M rejected steps, ..."
-    let num = |word: &str| -> u64 {
-        let head = &line.message[..line.message.find(word).unwrap()];
-        head.split_whitespace().last().unwrap().parse().unwrap()
-    };
-    num(" accepted") + num(" rejected")
-}
-
 /// Low speed (v0 = 0.5 m/s): the teeth chatter in the lash at the mesh frequency of the
 /// initial speed; one 10 ms step used to take 1.4 million steps and 7–9 s. The step's work is
 /// now bounded by the budget: it ends in fmi2Discard with fmi2LastSuccessfulTime at the
@@ -132,7 +115,7 @@ fn low_speed_step_is_bounded_by_the_budget() {
     let s = f.step(0.0, 0.01);
     assert!(s == OK || s == DISCARD, "status {s}");
     // the retakes at events are not counted as steps: allow one per counted step
-    let steps = steps_of_last_step(&f);
+    let steps = f.steps_of_last_step();
     assert!(steps <= STEP_BUDGET, "{steps} steps in one call");
     let (st, t) = f.last_successful_time();
     assert_eq!(st, OK);
@@ -169,7 +152,7 @@ fn the_work_budget_is_a_parameter() {
     assert_eq!(f.set_int(vr::MAX_SOLVER_STEPS_PER_CALL, 1000), OK);
     assert_eq!(f.exit(), OK);
     assert_eq!(f.step(0.0, 0.1), DISCARD);
-    assert!(steps_of_last_step(&f) <= 1000);
+    assert!(f.steps_of_last_step() <= 1000);
     let (_, t) = f.last_successful_time();
     assert!(t > 0.0 && t < 0.1, "reached {t}");
     assert!(f

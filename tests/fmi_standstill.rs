@@ -7,23 +7,6 @@ use fmi_common::*;
 use pgep::fmi2::instance::STEP_BUDGET;
 use pgep::fmi2::vars::vr;
 
-/// Integrator steps (accepted + rejected) that the `logSolver` line of the last fmi2DoStep
-/// reports (as in tests/fmi_bounds.rs).
-fn steps_of_last_step(f: &Fmu) -> u64 {
-    let line = f
-        .msgs()
-        .into_iter()
-        .rev()
-        .find(|m| m.category == "logSolver" && m.message.contains("fmi2DoStep"))
-        .expect("logSolver line of fmi2DoStep");
-    // "fmi2DoStep a -> b: N accepted, M rejected steps, ..."
-    let num = |word: &str| -> u64 {
-        let head = &line.message[..line.message.find(word).unwrap()];
-        head.split_whitespace().last().unwrap().parse().unwrap()
-    };
-    num(" accepted") + num(" rejected")
-}
-
 /// Integrator steps of one 1 s fmi2DoStep from t = 0 of a fresh FMU with initial speed `v0`.
 fn steps_of_first_second(fmi: &Fmi, v0: f64, t_md: f64) -> (i32, u64) {
     let f = Fmu::new(fmi, "cost");
@@ -32,7 +15,7 @@ fn steps_of_first_second(fmi: &Fmi, v0: f64, t_md: f64) -> (i32, u64) {
     assert_eq!(f.set_real(vr::T_MD, t_md), OK);
     f.init(None);
     let s = f.step(0.0, 1.0);
-    (s, steps_of_last_step(&f))
+    (s, f.steps_of_last_step())
 }
 
 #[test]
@@ -50,7 +33,7 @@ fn fmu_at_rest_stays_at_rest_for_10_s() {
     for k in 0..10 {
         assert_eq!(f.step(k as f64, 1.0), OK, "step {k}");
         // a second at rest costs no more integrator steps than a second at 80 km/h (§17.5)
-        let steps = steps_of_last_step(&f);
+        let steps = f.steps_of_last_step();
         assert!(
             steps <= steps80 && steps < STEP_BUDGET,
             "t = {}: {steps} steps (80 km/h: {steps80})",

@@ -132,13 +132,7 @@ impl super::Model {
         let w_c = y[nq + Layout::PC];
         let w_s = y[nq + Layout::ES] + (1.0 + self.rho) * w_c;
         let pedal = run.inputs.brake_pedal.as_ref();
-        let mut b = self.vehicle.braking(t, t_branch, w_s, pedal);
-        let (t_cmd, dt_cmd) = self.motor_command(run, t, t_branch, w_s, &b);
-        let (t_m, dt_m) = match l.lag {
-            Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
-            None => (t_cmd, dt_cmd),
-        };
-        self.apply_hydraulic_fill(t_branch, &mut b, t_m, dt_m);
+        let (b, _, (t_m, _)) = self.braking_and_motor(run, t, t_branch, w_s, y);
         let e_w = y[l.ew()];
         let de_w = y[nq + l.ew()];
         let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);

@@ -38,6 +38,30 @@ impl Model {
         }
     }
 
+    /// The braking quantities (§7, with the hydraulic fill of the shaped torque), the motor
+    /// torque command and the applied motor torque (T_m, dT_m/dt: the command, or the lagged
+    /// state) at (t, y) for the motor speed `w_s`: shared by the right-hand side and the
+    /// friction quantities of the stick/slip events (§17.1).
+    #[inline(always)]
+    pub(super) fn braking_and_motor(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        w_s: f64,
+        y: &[f64],
+    ) -> (Braking, f64, (f64, f64)) {
+        let pedal = run.inputs.brake_pedal.as_ref();
+        let mut braking = self.vehicle.braking(t, t_branch, w_s, pedal);
+        let (t_cmd, dt_cmd) = self.motor_command(run, t, t_branch, w_s, &braking);
+        let (t_m, dt_m) = match self.layout.lag {
+            Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
+            None => (t_cmd, dt_cmd),
+        };
+        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
+        (braking, t_cmd, (t_m, dt_m))
+    }
+
     /// Motor torque command (shaper, then the motor envelope) and its rate.
     #[inline(always)]
     pub(super) fn motor_command(
@@ -222,14 +246,7 @@ impl Model {
             }
         };
         let pedal = run.inputs.brake_pedal.as_ref();
-        let mut braking = self.vehicle.braking(t, t_branch, w_s, pedal);
-        let (t_cmd, dt_cmd) = self.motor_command(run, t, t_branch, w_s, &braking);
-        let (t_m, dt_m) = match l.lag {
-            Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
-            None => (t_cmd, dt_cmd),
-        };
-        // hydraulic fill of the shaped torque (src/shaper.rs)
-        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
+        let (braking, t_cmd, (t_m, dt_m)) = self.braking_and_motor(run, t, t_branch, w_s, y);
         let (mut t_res, _) = self.vehicle.resistance(v_body);
         // output shaft (§5): T_sh = k_w(φ_c − i0 φ_w) + c_w(φ̇_c − i0 φ̇_w) = −i0 (k_w e_w + c_w ė_w)
         let t_sh = -self.i0 * (self.k_w * e_w + self.c_w * de_w);

@@ -402,6 +402,22 @@ impl<'a> Fmu<'a> {
         let ps: Vec<*const c_char> = cs.iter().map(|c| c.as_ptr()).collect();
         unsafe { (self.fmi.api.fmi2SetDebugLogging)(self.c, on as c_int, ps.len(), ps.as_ptr()) }
     }
+    /// Integrator steps (accepted + rejected) that the `logSolver` line of the last fmi2DoStep
+    /// reports (debug logging of `logSolver` must be on).
+    pub fn steps_of_last_step(&self) -> u64 {
+        let line = self
+            .msgs()
+            .into_iter()
+            .rev()
+            .find(|m| m.category == "logSolver" && m.message.contains("fmi2DoStep"))
+            .expect("logSolver line of fmi2DoStep");
+        // "fmi2DoStep a -> b: N accepted, M rejected steps, ..."
+        let num = |word: &str| -> u64 {
+            let head = &line.message[..line.message.find(word).unwrap()];
+            head.split_whitespace().last().unwrap().parse().unwrap()
+        };
+        num(" accepted") + num(" rejected")
+    }
     pub fn last_successful_time(&self) -> (c_int, f64) {
         let mut t = f64::NAN;
         let s = unsafe { (self.fmi.api.fmi2GetRealStatus)(self.c, 2, &mut t) };
