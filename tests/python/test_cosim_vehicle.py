@@ -78,18 +78,37 @@ def test_rigid_set_coupling_through_the_output_shaft(fmu_path):
     assert e["v"] < 0.01 and e["a"] < 0.01 and e["jerk10"] < 0.05, e
 
 
-@pytest.mark.parametrize("compliant, stable, unstable", [(True, 0.05, 0.1), (False, 5e-3, 1e-2)])
-def test_stability_limit_is_the_explicit_coupling_limit(fmu_path, compliant, stable, unstable):
-    """Explicit coupling of the outside body J_b to a spring k is stable for h < 2/ω,
-    ω = √(k/J_b): the tyre carcass (C_κ/σ) r_w² = 6.0e4 N·m/rad on J_veh = 121.76 kg·m² gives
-    0.090 s; the output shaft i0² k_w = 1.11e7 N·m/rad on J_v = 124.2 kg·m² gives 6.7 ms."""
-    k, j = ((2 * 9.0e4 / 0.25 * 0.289 ** 2, 124.2 - 0.15 - 2.3) if compliant
-            else (4.3 ** 2 * 6.0e5, 124.2))
-    limit = 2 / math.sqrt(k / j)
-    assert stable < limit < unstable
-    last, res = cv.stability_limit(fmu_path, compliant, steps=(stable, unstable), stop_time=1.4)
-    print(f"compliant={compliant}: 2/omega = {limit:.3g} s, {res}")
+def test_stability_limit_of_the_explicit_coupling_compliant_set(fmu_path):
+    """Explicit (Gauss-Seidel, torques held) coupling of the outside body J_b = J_veh to the FMU
+    through the tyre. The tyre is a Maxwell element: the carcass spring (C_k/sigma) r_w^2 in series
+    with the slip damper c = C_k r_w^2 / |v|, relaxation time sigma/|v| = 11 ms at 80 km/h. For
+    communication steps well above 11 ms the spring relaxes inside every step and the body sees
+    the damper alone: the explicit body update v_k+1 = v_k - h c (v_k - v_wheel)/J_b is stable for
+    h < 2 J_b / c = 0.36 s. Bounded through 0.2 s, flagged (error above the bound) at 0.7 s."""
+    c_kappa, r_w, v = 2 * 9.0e4, 0.289, 80 / 3.6
+    j_b = 124.2 - 0.15 - 2.3
+    limit = 2 * j_b / (c_kappa * r_w ** 2 / v)
+    stable, unstable = 0.2, 0.7
+    assert stable < limit < unstable, limit
+    last, res = cv.stability_limit(fmu_path, True, output_derivatives=False,
+                                   steps=(0.05, 0.1, stable, unstable), stop_time=1.4)
+    print(f"compliant: 2 J_b / c = {limit:.3g} s, {res}")
     assert last == stable, res
+    assert isinstance(res[unstable], str) or res[unstable]["a"] >= 0.5, res
+
+
+def test_rigid_set_coupling_stays_bounded_at_long_steps(fmu_path):
+    """Rigid set: the coupling element is the stiff output shaft (174 Hz), unresolved at
+    communication steps of 5-20 ms, so the FMU returns, at each point, the torque that accelerates
+    the driveline behind the shaft along the body's imposed motion: the body's update then
+    carries the factor -J_d/J_v of the driveline inertia reflected to the wheel, J_d =
+    i0^2 (J_c + (1 + z_r/z_s)^2 J_s + N kappa_p^2 J_p), a few kg m^2 against J_v = 124 kg m^2, so
+    the explicit coupling stays bounded at any step (the accuracy is what limits the step:
+    README's <= 1e-4 s)."""
+    last, res = cv.stability_limit(fmu_path, False, output_derivatives=False,
+                                   steps=(5e-3, 1e-2, 2e-2), stop_time=1.4)
+    print(f"rigid: {res}")
+    assert last == 2e-2, res
 
 
 def test_coupling_input_really_drives_the_body(fmu_path):
