@@ -131,7 +131,6 @@ impl super::Model {
         let [w_wheel, w_body, w_ref] = self.friction_speeds(y);
         let w_c = y[nq + Layout::PC];
         let w_s = y[nq + Layout::ES] + (1.0 + self.rho) * w_c;
-        let pedal = run.inputs.brake_pedal.as_ref();
         let (b, _, (t_m, _)) = self.braking_and_motor(run, t, t_branch, w_s, y);
         let e_w = y[l.ew()];
         let de_w = y[nq + l.ew()];
@@ -180,13 +179,7 @@ impl super::Model {
             }
         }
         // rigid reference (§8, §16.7): its own speed, power cap and resistance
-        let w_s_ref = w_ref * self.i_tot;
-        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref, pedal);
-        let (t_m_ref, dt_m_ref) = match l.lag {
-            Some(_) => (t_m, 0.0),
-            None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
-        };
-        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        let (b_ref, t_m_ref) = self.reference_braking_and_motor(run, t, t_branch, w_ref, t_m);
         p[REFERENCE] = at(
             w_ref,
             self.i_tot * t_m_ref,

@@ -62,6 +62,29 @@ impl Model {
         (braking, t_cmd, (t_m, dt_m))
     }
 
+    /// The rigid reference's braking quantities and motor torque (§8, §16.7): the same commands,
+    /// power cap and fill at its own motor speed i_tot ω_ref; with a motor lag it takes the
+    /// model's applied torque `t_m`.
+    #[inline(always)]
+    pub(super) fn reference_braking_and_motor(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        w_ref: f64,
+        t_m: f64,
+    ) -> (Braking, f64) {
+        let w_s_ref = w_ref * self.i_tot;
+        let pedal = run.inputs.brake_pedal.as_ref();
+        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref, pedal);
+        let (t_m_ref, dt_m_ref) = match self.layout.lag {
+            Some(_) => (t_m, 0.0),
+            None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
+        };
+        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        (b_ref, t_m_ref)
+    }
+
     /// Motor torque command (shaper, then the motor envelope) and its rate.
     #[inline(always)]
     pub(super) fn motor_command(
@@ -245,7 +268,6 @@ impl Model {
                 _ => (w_w, v_wheel, 0.0),
             }
         };
-        let pedal = run.inputs.brake_pedal.as_ref();
         let (braking, t_cmd, (t_m, dt_m)) = self.braking_and_motor(run, t, t_branch, w_s, y);
         let (mut t_res, _) = self.vehicle.resistance(v_body);
         // output shaft (§5): T_sh = k_w(φ_c − i0 φ_w) + c_w(φ̇_c − i0 φ̇_w) = −i0 (k_w e_w + c_w ė_w)
@@ -376,13 +398,7 @@ impl Model {
 
         // rigid reference (§8, §16.7): same commands, power cap and resistance at its own speed
         let w_ref = y[l.w_ref];
-        let w_s_ref = w_ref * self.i_tot;
-        let mut b_ref = self.vehicle.braking(t, t_branch, w_s_ref, pedal);
-        let (t_m_ref, dt_m_ref) = match l.lag {
-            Some(_) => (t_m, 0.0),
-            None => self.motor_command(run, t, t_branch, w_s_ref, &b_ref),
-        };
-        self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        let (b_ref, t_m_ref) = self.reference_braking_and_motor(run, t, t_branch, w_ref, t_m);
         let load_ref = self.i_tot * t_m_ref;
         let (acc_ref, t_fric_ref) = if fr[REFERENCE] == 0 {
             (0.0, load_ref)
