@@ -935,11 +935,8 @@ fn gen_status<'w>(rng: &mut Rng, m: &Meta) -> Call<'w> {
     let null_value = rng.chance(0.08);
     // fmi2LastSuccessfulTime as a Real and fmi2Terminated as a Boolean are available; the
     // rest is Discard (no asynchronous step) or Error
-    let expect = if null_value && which == 0 {
-        // fmi2GetStatus checks the kind before the NULL value pointer (the other four check
-        // the pointer first): Discard for a kind it never provides; either refuses the call
-        Expect::NotOk
-    } else if null_value {
+    // all five check the NULL value pointer first: fmi2Error
+    let expect = if null_value {
         Expect::Error
     } else if (which == 1 && kind == 2) || (which == 3 && kind == 3) {
         Expect::Ok

@@ -562,6 +562,8 @@ pub unsafe fn get_status(c: Fmi2Component, kind: c_int, value: *mut c_int) -> St
     // SAFETY: forwarded contract.
     unsafe {
         with_instance(c, Func::GetStatus, |i| {
+            // the out pointer first, as the other four status getters: a NULL value is fmi2Error
+            check_out(value, "value")?;
             let s = i.get_status_inner(kind)?;
             write_out(value, s as c_int, "value")?;
             Ok(Status::Ok)
