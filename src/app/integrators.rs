@@ -8,7 +8,7 @@
 //! the markers [`BEGIN`] and [`END`]; `pgep integrators --check README.md` fails when README
 //! differs from what the command writes now.
 
-use crate::app::table::{metric_fields, metric_label, Cell, Table};
+use crate::app::table::{change_table, Cell, RATTLE_NOTE};
 use crate::app::AppError;
 use crate::metrics::{self, Metrics};
 use crate::params::{Integrator, Params};
@@ -99,15 +99,6 @@ pub fn run(base: &Params, c: &Config) -> Result<Run, SimError> {
     })
 }
 
-/// The rattle-sensitive metrics (post-impact rattle on the paper window, spec §13): their
-/// changes are reproducible only to ±15 % between careful implementations.
-fn rattle_sensitive(field: &str) -> bool {
-    matches!(
-        field,
-        "jerk_peak_raw" | "arp_rms_paper" | "arp_planet_rms_paper" | "acc_min"
-    )
-}
-
 /// The Markdown report of both sets: per set a table of every metric, its value with the
 /// reference integrator and the change of each other configuration in %, then the cost.
 pub fn report() -> Result<String, AppError> {
@@ -116,43 +107,29 @@ pub fn report() -> Result<String, AppError> {
         md,
         "Command: `pgep integrators` (standard scenario, Ec-BD, 80 km/h, metrics on the 1e-5 s \
          grid, spec §8/§15.4). Change against the accurate integrator at rtol 1e-9, in %; \
-         † = rattle-sensitive (post-impact rattle, reproducible to about ±15 % between \
-         implementations). Cost: right-hand-side evaluations per simulated second.\n"
+         † = rattle-sensitive on the paper set ({RATTLE_NOTE}: reproducible between \
+         implementations only statistically, tests/data/README.md). Cost: right-hand-side \
+         evaluations per simulated second.\n"
     );
-    for (name, base) in [
-        ("paper set (`pgep-reference.toml`)", Params::reference()),
+    for (name, base, compliant) in [
+        (
+            "paper set (`pgep-reference.toml`)",
+            Params::reference(),
+            false,
+        ),
         (
             "compliant set (`pgep-compliant.toml`, §15)",
             Params::compliant(),
+            true,
         ),
     ] {
         let runs: Vec<Run> = CONFIGS
             .iter()
             .map(|c| run(&base, c))
             .collect::<Result<_, _>>()?;
-        let mut headers: Vec<String> = vec!["metric".into(), "reference".into()];
-        headers.extend(CONFIGS[1..].iter().map(|c| c.label.to_string()));
-        let hs: Vec<&str> = headers.iter().map(|s| s.as_str()).collect();
-        let mut t = Table::with_headers(&hs);
-        let reference = metric_fields(&runs[0].metrics);
-        for (i, (field, x0)) in reference.iter().enumerate() {
-            let (label, unit) = metric_label(field);
-            let mark = if rattle_sensitive(field) { " †" } else { "" };
-            let mut row = vec![
-                Cell::text(format!("{label} [{unit}]{mark}")),
-                Cell::num(*x0, format!("{x0:.5}")),
-            ];
-            for r in &runs[1..] {
-                let x = metric_fields(&r.metrics)[i].1;
-                row.push(if x0.abs() > 0.0 {
-                    let d = 100.0 * (x - x0) / x0.abs();
-                    Cell::num(d, format!("{d:+.2}"))
-                } else {
-                    Cell::num(x, format!("{x:.5}"))
-                });
-            }
-            t.row(row);
-        }
+        let labels: Vec<String> = CONFIGS[1..].iter().map(|c| c.label.to_string()).collect();
+        let metrics: Vec<&Metrics> = runs.iter().map(|r| &r.metrics).collect();
+        let mut t = change_table("reference", &labels, &metrics, compliant);
         let mut cost = vec![
             Cell::text("RHS evaluations per simulated second"),
             Cell::num(runs[0].rhs_per_s, format!("{:.0}", runs[0].rhs_per_s)),
@@ -181,7 +158,9 @@ pub fn splice(text: &str, block: &str) -> Option<String> {
 }
 
 /// `text` with the block between the markers `begin` and `end` replaced by `block`; `None` if
-/// the markers are missing.
+/// the markers are missing. The marker format (`<!-- BEGIN NAME -->` … `<!-- END NAME -->`,
+/// the body starting on the line after BEGIN) is described once, in
+/// `scripts/pgep_py/tools/readme_block.py`, whose Python splice writes the same.
 pub fn splice_between(text: &str, begin: &str, end: &str, block: &str) -> Option<String> {
     let a = text.find(begin)? + begin.len();
     let b = text[a..].find(end)? + a;

@@ -298,6 +298,83 @@ pub fn metrics_table(m: &Metrics) -> Table {
     t
 }
 
+// ---- The rattle-sensitive metrics and the change table of the studies ----
+// The one "metric × configuration, change against a reference" table of the studies
+// (`pgep integrators`, `pgep tolerance`), and the one definition of the rattle-sensitive
+// metrics that every table of the project marks with † (the studies', `pgep compare`'s, and,
+// mirrored and checked by `tests/python/test_demo_module.py`, the demo's and README's).
+//
+// Which metrics are rattle-sensitive is decided from evidence: the reference implementation's
+// own tolerance study (`tests/data/metrics.json → tolerance_study`, `tests/data/README.md`)
+// moves the raw jerk peak and the long-window a_rp RMS (planet mean and per planet) by up to
+// 10 % between rtol 1e-8 and 1e-10 on the paper set, while the paper-window a_rp, acc_min, the
+// filtered jerk and the speed metrics move by less than 0.2 %; this project's tolerance study
+// (`scripts/results/tolerance.md`) finds the same split (long-window a_rp ±3 %, the others
+// 0.00 %). On the compliant set (§15) every metric agrees to 2 % between implementations and is
+// converged at every tolerance of the ladder, so nothing is marked there.
+
+/// The rattle-sensitive metrics ([`Metrics`] field names) of the paper set: after the first
+/// backlash impact the gear rattle is reproducible between implementations only statistically
+/// (tests/data/README.md), so these vary by about ±15 %.
+pub const RATTLE_SENSITIVE: [&str; 3] = ["jerk_peak_raw", "arp_rms_long", "arp_planet_rms_long"];
+
+/// The mark's meaning, printed beside † wherever a table marks a row or column.
+pub const RATTLE_NOTE: &str = "±15 %, post-impact rattle";
+
+/// Whether `field` (a [`Metrics`] field name) is rattle-sensitive on its parameter set: only
+/// on the paper set (`compliant` false), see the module documentation.
+pub fn rattle_sensitive(field: &str, compliant: bool) -> bool {
+    !compliant && RATTLE_SENSITIVE.contains(&field)
+}
+
+/// " †" when `field` is rattle-sensitive on its set, else "".
+pub fn rattle_mark(field: &str, compliant: bool) -> &'static str {
+    if rattle_sensitive(field, compliant) {
+        " †"
+    } else {
+        ""
+    }
+}
+
+/// Relative change of `x` against `x0` [%] (`None` if `x0` = 0).
+pub fn change_pct(x: f64, x0: f64) -> Option<f64> {
+    (x0.abs() > 0.0).then(|| 100.0 * (x - x0) / x0.abs())
+}
+
+/// The table of every [`Metrics`] field (rows) against configurations (columns): the first
+/// column the metric with its unit and rattle mark, the second its value in `runs[0]` (the
+/// reference, headed `reference_header`), then per further run (headed by `labels`, one per
+/// run after the first) its change against the reference in % (the value itself where the
+/// reference is 0). Callers append their own rows (cost, J, verdicts).
+pub fn change_table(
+    reference_header: &str,
+    labels: &[String],
+    runs: &[&Metrics],
+    compliant: bool,
+) -> Table {
+    assert_eq!(labels.len() + 1, runs.len(), "one label per compared run");
+    let mut headers: Vec<&str> = vec!["metric", reference_header];
+    headers.extend(labels.iter().map(|s| s.as_str()));
+    let mut t = Table::with_headers(&headers);
+    let columns: Vec<Vec<(String, f64)>> = runs.iter().map(|m| metric_fields(m)).collect();
+    for (i, (field, x0)) in columns[0].iter().enumerate() {
+        let (label, unit) = metric_label(field);
+        let mut row = vec![
+            Cell::text(format!("{label} [{unit}]{}", rattle_mark(field, compliant))),
+            Cell::num(*x0, format!("{x0:.5}")),
+        ];
+        for c in &columns[1..] {
+            let x = c[i].1;
+            row.push(match change_pct(x, *x0) {
+                Some(d) => Cell::num(d, format!("{d:+.2}")),
+                None => Cell::num(x, format!("{x:.5}")),
+            });
+        }
+        t.row(row);
+    }
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -371,5 +448,46 @@ mod tests {
         assert!(text
             .lines()
             .any(|l| l.starts_with("  t_lash") && l.contains("NaN")));
+    }
+
+    /// The paper set marks exactly the three rattle-sensitive metrics, the compliant set none;
+    /// the change column is (x − x0)/|x0| in %.
+    #[test]
+    fn marks_and_changes() {
+        let a = Metrics {
+            jerk_peak_raw: 100.0,
+            arp_rms_paper: 2.0,
+            arp_rms_long: 4.0,
+            ..Default::default()
+        };
+        let b = Metrics {
+            jerk_peak_raw: 90.0,
+            arp_rms_paper: 2.0,
+            arp_rms_long: 5.0,
+            ..Default::default()
+        };
+        let md = change_table("ref", &["b".to_string()], &[&a, &b], false).markdown();
+        let line = |name: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| {name} [")))
+                .unwrap_or_else(|| panic!("{name} missing:\n{md}"))
+                .to_string()
+        };
+        assert_eq!(
+            line("jerk_peak_raw"),
+            "| jerk_peak_raw [m/s3] † | 100.00000 | -10.00 |"
+        );
+        assert_eq!(
+            line("arp_rms_long"),
+            "| arp_rms_long [m/s2] † | 4.00000 | +25.00 |"
+        );
+        assert_eq!(
+            line("arp_rms_paper"),
+            "| arp_rms_paper [m/s2] | 2.00000 | +0.00 |"
+        );
+        assert!(!line("acc_min").contains('†'));
+        assert_eq!(md.matches('†').count(), RATTLE_SENSITIVE.len());
+        let compliant = change_table("ref", &["b".to_string()], &[&a, &b], true).markdown();
+        assert!(!compliant.contains('†'));
     }
 }

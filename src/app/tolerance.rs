@@ -11,7 +11,9 @@
 //! are [`DEFAULT_RTOL`] (the accurate integrator, `solver_rtol` of both sets and the FMU's
 //! default tolerance) and [`SCREEN_RTOL`] (the optimiser's screening runs).
 
-use crate::app::table::{metric_fields, metric_label, Cell, Table};
+use crate::app::table::{
+    change_pct, change_table, metric_fields, rattle_sensitive, Cell, RATTLE_NOTE,
+};
 use crate::app::AppError;
 use crate::metrics::{self, Metrics};
 use crate::optimize::shaper_problem::{default_space, Objectives, ShaperProblem};
@@ -45,15 +47,6 @@ pub const DEFAULT_RTOL: f64 = 1e-8;
 /// the ladder at which the J of every study candidate is within [`CONVERGED_PCT`] of rtol 1e-9
 /// on both sets (the optimum is re-run at 1e-9).
 pub const SCREEN_RTOL: f64 = 1e-6;
-
-/// The rattle-sensitive metrics (post-impact rattle on the paper window, spec §13): their
-/// changes are reproducible only to ±15 % between careful implementations.
-pub fn rattle_sensitive(field: &str) -> bool {
-    matches!(
-        field,
-        "jerk_peak_raw" | "arp_rms_paper" | "arp_planet_rms_paper" | "acc_min"
-    )
-}
 
 /// One run of the study at one tolerance.
 #[derive(Debug, Clone)]
@@ -113,32 +106,27 @@ pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
     })
 }
 
-/// Relative change of `x` against `x0` [%] (`None` if `x0` = 0).
-fn change(x: f64, x0: f64) -> Option<f64> {
-    (x0.abs() > 0.0).then(|| 100.0 * (x - x0) / x0.abs())
-}
-
 /// The largest |change| [%] of `r` against `r0`: over the converged metrics and every J, and
-/// over the rattle-sensitive metrics.
-pub fn worst_changes(r: &Run, r0: &Run) -> (f64, f64) {
+/// over the rattle-sensitive metrics of its set ([`rattle_sensitive`]; none when `compliant`).
+pub fn worst_changes(r: &Run, r0: &Run, compliant: bool) -> (f64, f64) {
     let (mut conv, mut rattle) = (0.0f64, 0.0f64);
     for ((field, x0), (_, x)) in metric_fields(&r0.metrics)
         .iter()
         .zip(metric_fields(&r.metrics))
     {
-        let d = match change(x, *x0) {
+        let d = match change_pct(x, *x0) {
             Some(d) => d.abs(),
             None if x == *x0 => 0.0,
             None => f64::INFINITY,
         };
-        if rattle_sensitive(field) {
+        if rattle_sensitive(field, compliant) {
             rattle = rattle.max(d);
         } else {
             conv = conv.max(d);
         }
     }
     for (&j, &j0) in r.j.iter().zip(&r0.j) {
-        conv = conv.max(change(j, j0).map_or(f64::INFINITY, f64::abs));
+        conv = conv.max(change_pct(j, j0).map_or(f64::INFINITY, f64::abs));
     }
     (conv, rattle)
 }
@@ -152,45 +140,32 @@ pub fn report() -> Result<String, AppError> {
         md,
         "Command: `pgep tolerance` (standard scenario, Ec-BD, 80 km/h, metrics on the 1e-5 s \
          grid, spec §8/§15.4; accurate integrator DOP853). Change against rtol 1e-9, in %; \
-         † = rattle-sensitive (post-impact rattle, reproducible to about ±15 % between \
-         implementations), reported beside. J = the GA's objective of a TSRBM candidate \
+         † = rattle-sensitive on the paper set ({RATTLE_NOTE}: reproducible between \
+         implementations only statistically, tests/data/README.md), reported beside. J = the GA's objective of a TSRBM candidate \
          (Δt, u0, u1) screened from the MD snapshot as `pgep optimize` does. Converged: every \
          metric without † and every J within {CONVERGED_PCT} % of rtol 1e-9. Cost: RHS \
          evaluations per simulated second (deterministic) and wall ms per simulated second of \
          the full run with sampling and metrics (one core, machine-dependent).\n"
     );
-    for (name, base) in [
-        ("paper set (`pgep-reference.toml`)", Params::reference()),
+    for (name, base, compliant) in [
+        (
+            "paper set (`pgep-reference.toml`)",
+            Params::reference(),
+            false,
+        ),
         (
             "compliant set (`pgep-compliant.toml`, §15)",
             Params::compliant(),
+            true,
         ),
     ] {
         let runs: Vec<Run> = RTOLS
             .iter()
             .map(|&r| run(&base, r))
             .collect::<Result<_, _>>()?;
-        let mut headers: Vec<String> = vec!["metric".into(), "rtol 1e-9".into()];
-        headers.extend(RTOLS[1..].iter().map(|r| format!("{r:e}")));
-        let hs: Vec<&str> = headers.iter().map(|s| s.as_str()).collect();
-        let mut t = Table::with_headers(&hs);
-        let reference = metric_fields(&runs[0].metrics);
-        for (i, (field, x0)) in reference.iter().enumerate() {
-            let (label, unit) = metric_label(field);
-            let mark = if rattle_sensitive(field) { " †" } else { "" };
-            let mut row = vec![
-                Cell::text(format!("{label} [{unit}]{mark}")),
-                Cell::num(*x0, format!("{x0:.5}")),
-            ];
-            for r in &runs[1..] {
-                let x = metric_fields(&r.metrics)[i].1;
-                row.push(match change(x, *x0) {
-                    Some(d) => Cell::num(d, format!("{d:+.2}")),
-                    None => Cell::num(x, format!("{x:.5}")),
-                });
-            }
-            t.row(row);
-        }
+        let labels: Vec<String> = RTOLS[1..].iter().map(|r| format!("{r:e}")).collect();
+        let metrics: Vec<&Metrics> = runs.iter().map(|r| &r.metrics).collect();
+        let mut t = change_table("rtol 1e-9", &labels, &metrics, compliant);
         for (k, x) in candidates().iter().enumerate() {
             let j0 = runs[0].j[k];
             let mut row = vec![
@@ -198,7 +173,7 @@ pub fn report() -> Result<String, AppError> {
                 Cell::num(j0, format!("{j0:.5}")),
             ];
             for r in &runs[1..] {
-                let d = change(r.j[k], j0).unwrap_or(f64::NAN);
+                let d = change_pct(r.j[k], j0).unwrap_or(f64::NAN);
                 row.push(Cell::num(d, format!("{d:+.2}")));
             }
             t.row(row);
@@ -210,9 +185,14 @@ pub fn report() -> Result<String, AppError> {
         ];
         let mut verdict = vec![Cell::text("converged"), Cell::text("yes")];
         for r in &runs[1..] {
-            let (c, rt) = worst_changes(r, &runs[0]);
+            let (c, rt) = worst_changes(r, &runs[0], compliant);
             worst.push(Cell::num(c, format!("{c:.2}")));
-            worst_r.push(Cell::num(rt, format!("{rt:.2}")));
+            // the compliant set has no rattle-sensitive metric (the table module's module docs)
+            worst_r.push(if compliant {
+                Cell::text("-")
+            } else {
+                Cell::num(rt, format!("{rt:.2}"))
+            });
             verdict.push(Cell::text(if c <= CONVERGED_PCT { "yes" } else { "no" }));
         }
         t.row(worst);

@@ -32,6 +32,7 @@ import tomllib
 from pathlib import Path
 
 from ..paths import REPO
+from . import readme_block
 
 RESULTS = REPO / "scripts" / "results"
 SCENARIOS = RESULTS / "standard_scenario.json"
@@ -251,11 +252,7 @@ def run_scenarios(pgep: Path, path: Path = SCENARIOS) -> dict:
 
 
 def splice(text: str, body: str) -> str:
-    if BEGIN not in text or END not in text:
-        raise ValueError(f"README.md lacks the markers {BEGIN} / {END}")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n{GENERATED}\n{body}{END}{tail}"
+    return readme_block.splice(text, BEGIN, END, body, GENERATED)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -277,14 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, KeyError) as e:
         print(e, file=sys.stderr)
         return 1
-    if args.check:
-        if new != text:
-            print("README.md's result tables are out of date: run "
-                  ".venv/bin/python -m pgep_py.tools.readme_results", file=sys.stderr)
-            return 1
-        return 0
-    readme.write_text(new)
-    return 0
+    return readme_block.write_or_check(readme, new, args.check, "the result tables",
+                                       ".venv/bin/python -m pgep_py.tools.readme_results")
 
 
 if __name__ == "__main__":

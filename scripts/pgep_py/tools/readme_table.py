@@ -18,6 +18,7 @@ import sys
 import tomllib
 
 from ..paths import REPO, VARIABLES_TOML
+from . import readme_block
 
 ROOT = REPO
 BEGIN, END = "<!-- BEGIN VARIABLES -->", "<!-- END VARIABLES -->"
@@ -80,21 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="exit 1 if README.md is out of date")
     args = ap.parse_args(argv)
     readme = ROOT / "README.md"
-    text = readme.read_text()
-    if BEGIN not in text or END not in text:
-        print(f"README.md lacks the markers {BEGIN} / {END}", file=sys.stderr)
+    try:
+        new = readme_block.splice(readme.read_text(), BEGIN, END, render(), GENERATED)
+    except ValueError as e:
+        print(e, file=sys.stderr)
         return 1
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{BEGIN}\n{GENERATED}\n{render()}{END}{tail}"
-    if args.check:
-        if new != text:
-            print("README.md's variable table is out of date: run "
-                  ".venv/bin/python -m pgep_py.tools.readme_table", file=sys.stderr)
-            return 1
-        return 0
-    readme.write_text(new)
-    return 0
+    return readme_block.write_or_check(readme, new, args.check, "the variable table",
+                                       ".venv/bin/python -m pgep_py.tools.readme_table")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 //! `src/data/paper-table3.toml`, and the goal check of issue 4 against them.
 
 use super::{f3, pct, Row};
-use crate::app::table::{Cell, Table};
+use crate::app::table::{rattle_mark, Cell, Table};
 use crate::params::Params;
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -68,7 +68,8 @@ fn paper_pct(x: f64) -> String {
 
 /// The mark of the rattle-sensitive columns on the paper set (raw jerk, long-window a_rp): after
 /// the first backlash impact the gear rattle is reproducible between implementations only
-/// statistically (tests/data/README.md), as the README's and the demo's tables mark it.
+/// statistically (tests/data/README.md), as the README's and the demo's tables mark it; which
+/// columns: [`crate::app::table::RATTLE_SENSITIVE`].
 pub const RATTLE_NOTE: &str = "† = ±15 %, post-impact rattle: after the first backlash impact \
      the gear rattle is reproducible between implementations only statistically (raw jerk, \
      long-window a_rp). Changes: change vs Conventional in %, negative = better.";
@@ -82,25 +83,21 @@ pub fn table3(rows: &[Row], compliant: bool, paper: Option<&PaperTable3>) -> Tab
     } else {
         "dv wheel [km/h]"
     };
-    // the rattle-sensitive columns of the paper set carry their mark (RATTLE_NOTE)
-    let rattle = |plain: &'static str, marked: &'static str| if compliant { plain } else { marked };
+    // the rattle-sensitive columns of the paper set carry their mark (the table module's one list)
+    let mark = |label: &str, field: &str| format!("{label}{}", rattle_mark(field, compliant));
+    let (jerk_raw, arp_long, arp_planet) = (
+        mark("jerk raw [m/s³]", "jerk_peak_raw"),
+        mark("a_rp RMS long", "arp_rms_long"),
+        mark("a_rp per-planet long", "arp_planet_rms_long"),
+    );
     let mut t = Table::new(&[
         (Some("profile"), Some("profile")),
-        (
-            Some(rattle("jerk raw [m/s³]", "jerk raw [m/s³] †")),
-            Some("jerk_raw"),
-        ),
+        (Some(jerk_raw.as_str()), Some("jerk_raw")),
         (Some("jerk LP10"), Some("jerk_lp10")),
         (Some("jerk LP2"), Some("jerk_lp2")),
         (Some("a_rp RMS paper window [m/s²]"), Some("arp_rms_paper")),
-        (
-            Some(rattle("a_rp RMS long", "a_rp RMS long †")),
-            Some("arp_rms_long"),
-        ),
-        (
-            Some(rattle("a_rp per-planet long", "a_rp per-planet long †")),
-            Some("arp_planet_rms_long"),
-        ),
+        (Some(arp_long.as_str()), Some("arp_rms_long")),
+        (Some(arp_planet.as_str()), Some("arp_planet_rms_long")),
         (Some("dv body [km/h]"), Some("speed_fluct_body_kmh")),
         (Some(dv2), None),
         (None, Some("speed_fluct_fd_kmh")),
@@ -272,5 +269,6 @@ mod tests {
         let compliant = table3(&[], true, None).markdown();
         assert!(!compliant.lines().next().unwrap().contains('†'));
         assert!(RATTLE_NOTE.contains("±15 %, post-impact rattle"));
+        assert!(RATTLE_NOTE.contains(crate::app::table::RATTLE_NOTE));
     }
 }
