@@ -130,3 +130,96 @@ def write_csv(path: Path, header, rows):
         w.writerow(header)
         for r in rows:
             w.writerow([("" if x is None else (f"{x:.6g}" if isinstance(x, float) else x)) for x in r])
+
+
+# --------------------------------------------------------------------------- shaper tables
+def _window_label(w) -> str:
+    return f"{w[0]:.2f}-{w[1]:.2f} s"
+
+
+def shaper_rows_spec(windows: dict) -> list[tuple[str, str, str]]:
+    """(label, metric key, unit) of the shaper comparison (the compliant set's table), the
+    windows from the parameter set. E_regen: higher is better (the sign note says so)."""
+    return [
+        (f"Peak vehicle jerk, raw ({_window_label(windows['jerk'])})", "jerk_peak_raw", "m/s3"),
+        (f"Peak vehicle jerk, 10 Hz low-pass ({_window_label(windows['jerk'])})", "jerk_peak_filt", "m/s3"),
+        (f"RMS a_rp, planet mean ({_window_label(windows['arp'])})", "arp_rms_paper", "m/s2"),
+        (f"RMS a_rp, planet mean ({_window_label(windows['arp_long'])})", "arp_rms_long", "m/s2"),
+        (f"Speed fluctuation p-p of v - v_ref ({_window_label(windows['speed'])})", "speed_fluct_kmh", "km/h"),
+        (f"E_regen = -int T_m w_sun dt ({_window_label(windows['speed'])}; higher = better)",
+         "E_regen_kJ", "kJ"),
+        ("J, the optimiser's objective (spec 15.7; Conventional = 1)", "J", "-"),
+    ]
+
+
+def shaper_table(mets: dict[str, dict], names: dict[str, str], spec, compliant: bool):
+    """Header and rows of metric × shaper: the Conventional value, then per shaper its value
+    and its change vs Conventional [%] (negative = better; E_regen: negative = energy lost).
+    ``mets``: case -> metrics, "conventional" first; ``names``: case -> column name. Rows of
+    rattle-sensitive metrics carry the mark on the paper set (``compliant`` false) only."""
+    cases = [k for k in mets if k != "conventional"]
+    header = ["metric", "unit", "Conventional"]
+    for k in cases:
+        header += [names[k], "change [%]"]
+    rows = []
+    for label, key, unit in spec:
+        c = mets["conventional"].get(key)
+        row = [label if compliant else _label(label, key), unit, c]
+        for k in cases:
+            x = mets[k].get(key)
+            row += [x, change_pct(c, x) if c is not None and x is not None else None]
+        rows.append(row)
+    return header, rows
+
+
+def _best(cases: list[str], mets: dict, key: str = "J") -> str | None:
+    ok = [k for k in cases if mets[k].get(key) is not None and math.isfinite(mets[k][key])]
+    return min(ok, key=lambda k: mets[k][key]) if ok else None
+
+
+def verdict(paper: dict[str, dict], compliant: dict[str, dict], names: dict[str, str],
+            energy_frac: float = 0.95) -> list[str]:
+    """Three sentences computed from the numbers: does TS-RBM work on the paper set (against
+    [W21] Table 3), which shaper is best on the compliant set (lowest J), and which to use if
+    at most (1 - ``energy_frac``) of the regenerated energy may be lost."""
+    def c(m, k, key):
+        return change_pct(m["conventional"][key], m[k][key])
+
+    pj, pa = PAPER["jerk"][2], PAPER["arp_rms"][2]
+    j10, along = c(paper, "tsrbm", "jerk_peak_filt"), c(paper, "tsrbm", "arp_rms_long")
+    works = j10 <= 0.5 * pj
+    s1 = (f"Paper set: the TS-RBM reference cubic changes the 10 Hz jerk by {j10:+.0f} % and the "
+          f"long-window a_rp († {RATTLE_NOTE}) by {along:+.0f} % against Conventional, where [W21] Table 3 reports "
+          f"{pj:+.0f} % jerk and {pa:+.0f} % a_rp, so it {'reaches' if works else 'does not reach'} "
+          f"half of the paper's jerk reduction")
+    others = [k for k in paper if k not in ("conventional", "tsrbm")]
+    bp = _best(others, paper)
+    if bp is not None:
+        s1 += (f"; the best other shaper there ({names[bp]}) gives {c(paper, bp, 'jerk_peak_filt'):+.0f} % "
+               f"10 Hz jerk and {c(paper, bp, 'arp_rms_long'):+.0f} % a_rp.")
+    else:
+        s1 += "."
+    cases = [k for k in compliant if k != "conventional"]
+    best = _best(cases, compliant)
+    ref = "tsrbm"
+    s2 = (f"Compliant driveline: the reference cubic gives {c(compliant, ref, 'jerk_peak_raw'):+.0f} % raw "
+          f"jerk and {c(compliant, ref, 'arp_rms_long'):+.0f} % long-window a_rp; the best shaper by J, "
+          f"{names[best]} (J = {compliant[best]['J']:.2f}), gives {c(compliant, best, 'jerk_peak_raw'):+.0f} % "
+          f"raw jerk, {c(compliant, best, 'jerk_peak_filt'):+.0f} % 10 Hz jerk and "
+          f"{c(compliant, best, 'arp_rms_long'):+.0f} % a_rp at {c(compliant, best, 'E_regen_kJ'):+.0f} % "
+          f"regenerated energy.")
+    lim = 100.0 * (energy_frac - 1.0)
+    keep = [k for k in cases if c(compliant, k, "E_regen_kJ") >= lim]
+    bk = _best(keep, compliant)
+    if bk is None:
+        s3 = (f"Use {names[best]} where regenerated energy may be given up; no shaper here keeps "
+              f"{100 * energy_frac:.0f} % of E_regen.")
+    elif bk == best:
+        s3 = f"Use {names[best]}: it is also the best that keeps {100 * energy_frac:.0f} % of E_regen."
+    else:
+        s3 = (f"Use {names[best]} where regenerated energy may be given up; keeping at least "
+              f"{100 * energy_frac:.0f} % of E_regen, the best is {names[bk]} "
+              f"({c(compliant, bk, 'jerk_peak_raw'):+.0f} % raw jerk, "
+              f"{c(compliant, bk, 'arp_rms_long'):+.0f} % a_rp, "
+              f"{c(compliant, bk, 'E_regen_kJ'):+.0f} % E_regen).")
+    return [s1, s2, s3]

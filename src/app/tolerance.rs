@@ -187,7 +187,7 @@ pub fn report() -> Result<String, AppError> {
         for r in &runs[1..] {
             let (c, rt) = worst_changes(r, &runs[0], compliant);
             worst.push(Cell::num(c, format!("{c:.2}")));
-            // the compliant set has no rattle-sensitive metric (the table module's module docs)
+            // the compliant set has no rattle-sensitive metric (see the rattle section of src/app/table.rs)
             worst_r.push(if compliant {
                 Cell::text("-")
             } else {
