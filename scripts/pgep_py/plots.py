@@ -155,9 +155,7 @@ def distributions(runs: dict, out: Path, xlim=(0.1, 0.6)):
         axes["A"].plot(t, r["T_m"], **kw)
         axes["B"].plot(t, r["T_hyd"], **kw)
         axes["C"].plot(t, 3.6 * (r["v"] - r["v_ref"]), **kw)
-        axes["D"].plot(t, jerk_lowpass(t, r["a"], 10.0),
-                       **{**kw, "label": names[d] + (" (the three coincide: same total braking)"
-                                                      if len(runs) > 1 else "")})
+        axes["D"].plot(t, jerk_lowpass(t, r["a"], 10.0), **kw)
         axes["E"].plot(t, envelope(t, r["a_rp"]), **kw)
     axes["A"].set(ylabel="motor torque T_m [N·m]",
                   title="motor torque per distribution (all +50 N·m before t0, coinciding)")
@@ -169,11 +167,16 @@ def distributions(runs: dict, out: Path, xlim=(0.1, 0.6)):
     axes["E"].set(ylabel="1 ms envelope of |a_rp| [m/s²] (symlog)",
                   title="torsional oscillation a_rp, planet mean, per distribution "
                         "(cf. [W21] Figs. 15–17: one figure per distribution)")
-    for ax in axes.values():
+    for key, ax in axes.items():
         ax.set_xlim(*xlim)
         ax.set_xlabel("time t [s]")
         ax.tick_params(labelbottom=True)
-        ax.legend(fontsize=8)
+        if key == "D" and len(runs) > 1:
+            # the same total braking torque: the vehicle sees the same deceleration
+            ax.legend(fontsize=8, loc="lower right", title="the curves coincide (same total braking)",
+                      title_fontsize=8)
+        else:
+            ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle("Braking distributions, Conventional-RBM, paper set, 80 km/h, MD 50 N·m → RB at t0 = 0.2 s, N = 4")
     return _save(fig, out / "fig13-17_distributions.png")
@@ -226,7 +229,7 @@ def compliant_shapers(runs: dict, refs: dict, names: dict, windows: dict, out: P
               "ga_input_shaped": "tab:purple", "ga_two_stage_fill": "tab:orange"}
     styles = {"conventional": "-", "tsrbm": "--", "ga_tsrbm": "-.", "ga_input_shaped": "-",
               "ga_two_stage_fill": ":"}
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 10.5), sharex=True)
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(13, 10.5), sharex=True)
     for k, r in runs.items():
         kw = dict(color=colors.get(k, "tab:gray"), ls=styles.get(k, "-"), lw=2.0, alpha=0.75,
                   label=names[k])
@@ -236,7 +239,8 @@ def compliant_shapers(runs: dict, refs: dict, names: dict, windows: dict, out: P
         a3.plot(t, envelope(t, r["a_rp"]), **{**kw, "lw": 1.2})
     for k, ref in refs.items():
         kw = dict(color="k", lw=0.8, ls=REF_LS.get(k, "--"), zorder=5,
-                  label=f"{REF_NOTE}: {names.get(k, k)}")
+                  label=f"reference implementation (tests/data, 1e-4 s),\nthin black on top of ours "
+                        f"(they coincide): {names.get(k, k)}")
         a1.plot(ref["time"], ref["T_m"], **kw)
         a2.plot(ref["time"], ref["jerk_lp10"], **kw)
     a1.annotate("every shaper: +50 N·m until t0 = 0.2 s\n(the curves coincide)", xy=(0.19, 50),
@@ -252,8 +256,10 @@ def compliant_shapers(runs: dict, refs: dict, names: dict, windows: dict, out: P
     a2.set(ylabel="jerk, 10 Hz low-pass [m/s³]", title="vehicle jerk, 10 Hz low-pass (7 Hz shuffle mode)")
     a3.set(xlim=xlim, xlabel="time t [s]", ylabel="1 ms envelope of |a_rp| [m/s²] (symlog)",
            title="torsional oscillation a_rp, planet mean: 1 ms envelope")
-    a1.legend(fontsize=7, loc="lower left", title="all panels", title_fontsize=7)
-    a3.legend(fontsize=7, loc="upper right")
+    # legends beside the panels, off the curves
+    a1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="all panels",
+              title_fontsize=7)
+    a3.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in (a1, a2, a3):
         ax.grid(alpha=0.3)
     return _save(fig, out / "fig_compliant_shapers.png")
