@@ -20,6 +20,9 @@ pub(super) struct Shared {
     reg: (u64, u64),
     /// The command before the envelope and its rate.
     raw: (f64, f64),
+    /// The brake actuator's state rates ([dx_F, dx_R], dT_F/dt, dT_R/dt) of the instant, from
+    /// [`Model::apply_brake_actuator`] (zeros without the actuator), for the right-hand side.
+    pub(super) actuator_rates: ([f64; 2], f64, f64),
 }
 
 impl Model {
@@ -61,31 +64,36 @@ impl Model {
             Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
             None => (t_cmd, dt_cmd),
         };
+        let reg = (braking.t_reg.to_bits(), braking.dt_reg.to_bits());
+        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
+        let actuator_rates = self.apply_brake_actuator(&mut braking, y);
         let shared = Shared {
             forces,
-            reg: (braking.t_reg.to_bits(), braking.dt_reg.to_bits()),
+            reg,
             raw,
+            actuator_rates,
         };
-        self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
-        self.apply_brake_actuator(&mut braking, y);
         (braking, t_cmd, (t_m, dt_m), shared)
     }
 
     /// Brake actuator dynamics (§21.1): the commanded friction torques become `cmd_front`,
     /// `cmd_rear`, and the torques that act are the actuator states T_F, T_R (T_hyd their sum,
     /// dT_hyd/dt their rates, Eq. 21.2). Without the actuator the command acts at once.
+    /// Returns the actuator states' rates ([`Model::brake_actuator_rates`], computed once here
+    /// for the right-hand side's dy; zeros without the actuator).
     #[inline(always)]
-    pub(super) fn apply_brake_actuator(&self, b: &mut Braking, y: &[f64]) {
+    pub(super) fn apply_brake_actuator(&self, b: &mut Braking, y: &[f64]) -> ([f64; 2], f64, f64) {
         b.cmd_front = b.t_hyd_front;
         b.cmd_rear = b.t_hyd_rear;
+        let rates = self.brake_actuator_rates(b, y);
         if let Some(ib) = self.layout.brake {
             let (tf, tr) = (y[ib + 1], y[ib + 3]);
-            let (_, dfront, drear) = self.brake_actuator_rates(b, y);
             b.t_hyd_front = tf;
             b.t_hyd_rear = tr;
             b.t_hyd = tf + tr;
-            b.dt_hyd = dfront + drear;
+            b.dt_hyd = rates.1 + rates.2;
         }
+        rates
     }
 
     /// Rates of the brake-actuator states (§21.1, Eqs. 21.1–21.2) for the commands in `b`:
@@ -166,13 +174,9 @@ impl Model {
             }
         };
         self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
-        // the same friction brakes act on the reference (the actuator states, §21.1)
-        if let Some(ib) = self.layout.brake {
-            let (tf, tr) = (y[ib + 1], y[ib + 3]);
-            b_ref.t_hyd_front = tf;
-            b_ref.t_hyd_rear = tr;
-            b_ref.t_hyd = tf + tr;
-        }
+        // the same friction brakes act on the reference (the actuator states, §21.1; the
+        // reference reads T_hyd only, its own commands' rates are not needed)
+        let _ = self.apply_brake_actuator(&mut b_ref, y);
         (b_ref, t_m_ref)
     }
 

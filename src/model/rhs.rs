@@ -416,7 +416,7 @@ impl Model {
             dy[il] = dt_m;
         }
         if let Some(ib) = l.brake {
-            let (dx, dfront, drear) = self.brake_actuator_rates(&braking, y);
+            let (dx, dfront, drear) = shared.actuator_rates;
             dy[ib] = dx[0];
             dy[ib + 1] = dfront;
             dy[ib + 2] = dx[1];
