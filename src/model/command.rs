@@ -23,6 +23,8 @@ pub(super) struct Shared {
     /// The brake actuator's state rates ([dx_F, dx_R], dT_F/dt, dT_R/dt) of the instant, from
     /// [`Model::apply_brake_actuator`] (zeros without the actuator), for the right-hand side.
     pub(super) actuator_rates: ([f64; 2], f64, f64),
+    /// dE_def/dt of the shaping-aware blending (§21.2, Eq. 21.5) [W] (0 without it).
+    pub(super) deficit_rate: f64,
 }
 
 impl Model {
@@ -59,19 +61,32 @@ impl Model {
             .brake_forces(t, t_branch, run.inputs.brake_pedal.as_ref());
         let mut braking = self.vehicle.braking_at(&forces, w_s);
         let raw = self.command_before_envelope(run, t, t_branch, w_s, &braking);
-        let (t_cmd, dt_cmd) = self.envelope(raw, w_s, &braking);
+        let (t_cmd, dt_cmd) = self.envelope(
+            self.with_recovery(raw, t, t_branch, w_s, &braking, y),
+            w_s,
+            &braking,
+        );
         let (t_m, dt_m) = match self.layout.lag {
             Some(il) => (y[il], (t_cmd - y[il]) / self.lag),
             None => (t_cmd, dt_cmd),
         };
         let reg = (braking.t_reg.to_bits(), braking.dt_reg.to_bits());
+        // Eq. 21.5: the deficit grows while the motor regenerates less than the fixed split's
+        // target T_reg, and falls while it regenerates more
+        let deficit_rate = if self.layout.deficit.is_some() && t_branch >= self.t0 {
+            (t_m - braking.t_reg) * w_s
+        } else {
+            0.0
+        };
         self.apply_hydraulic_fill(t_branch, &mut braking, t_m, dt_m);
+        self.apply_shaped_blending(t_branch, &mut braking, t_m, dt_m);
         let actuator_rates = self.apply_brake_actuator(&mut braking, y);
         let shared = Shared {
             forces,
             reg,
             raw,
             actuator_rates,
+            deficit_rate,
         };
         (braking, t_cmd, (t_m, dt_m), shared)
     }
@@ -170,10 +185,12 @@ impl Model {
                     }
                     _ => self.command_before_envelope(run, t, t_branch, w_s_ref, &b_ref),
                 };
+                let raw = self.with_recovery(raw, t, t_branch, w_s_ref, &b_ref, y);
                 self.envelope(raw, w_s_ref, &b_ref)
             }
         };
         self.apply_hydraulic_fill(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
+        self.apply_shaped_blending(t_branch, &mut b_ref, t_m_ref, dt_m_ref);
         // the same friction brakes act on the reference (the actuator states, §21.1; the
         // reference reads T_hyd only, its own commands' rates are not needed)
         let _ = self.apply_brake_actuator(&mut b_ref, y);
@@ -320,6 +337,85 @@ impl Model {
                 b.t_reg,
                 b.dt_reg,
             ),
+        }
+    }
+
+    /// The motor command (cmd, dcmd) before the envelope with the shaping-aware blending's
+    /// recovery (§21.2, Eq. 21.5) added: from t_r = t0 + `blend_recovery_start_s` on, the extra
+    /// regenerative torque ΔT = s(t) min(E_def / (τ_r ω_s), λ T_gen,max(ω_s) − |T_reg|,
+    /// (T_F + min(T_R, φ F_zF r_w − F_xF r_w)) / i_tot) (the deficit back at the rate E_def/τ_r,
+    /// within the faded motor envelope and the friction the fixed split leaves: the front's, then
+    /// the rear's up to the front axle's adhesion), s the C¹ smoothstep over [t_r, t_r + τ_r]; its
+    /// rate at constant deficit and motor speed. Unchanged without the shaping-aware blending.
+    #[inline(always)]
+    fn with_recovery(
+        &self,
+        (cmd, dcmd): (f64, f64),
+        t: f64,
+        t_branch: f64,
+        w_s: f64,
+        b: &Braking,
+        y: &[f64],
+    ) -> (f64, f64) {
+        let Some(id) = self.layout.deficit else {
+            return (cmd, dcmd);
+        };
+        let tau = self.params.blend_recovery_time_s;
+        let t_r = self.t0 + self.params.blend_recovery_start_s;
+        let e = y[id];
+        if t_branch < t_r || e <= 0.0 || w_s <= 1e-3 {
+            return (cmd, dcmd);
+        }
+        let v = &self.vehicle;
+        let r = v.wheel_radius;
+        let f_zf = v.mass * v.gravity * (v.l_rear + b.z * v.cg_height) / v.wheelbase();
+        let front_room = (v.adhesion * f_zf - b.f_front).max(0.0) * r;
+        let friction = b.t_hyd_front + b.t_hyd_rear.min(front_room);
+        let headroom =
+            (v.regen_fade(w_s) * v.regen_limit(w_s) + b.t_reg).min(friction / self.i_tot);
+        if headroom <= 0.0 {
+            return (cmd, dcmd);
+        }
+        let d = (e / (tau * w_s)).min(headroom);
+        let x = (t - t_r) / tau;
+        let (s, ds) = if x >= 1.0 {
+            (1.0, 0.0)
+        } else {
+            (x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x) / tau)
+        };
+        (cmd - s * d, dcmd - ds * d)
+    }
+
+    /// Shaping-aware blending (§21.2, Eq. 21.5): from t0 on the friction commands are the ideal
+    /// axle torques less what the applied motor torque T_m delivers, the front first:
+    /// T_F = max(F_xF r_w + i_tot T_m, 0), T_R = max(F_xR r_w − max(−(F_xF r_w + i_tot T_m), 0), 0),
+    /// so the total braking torque at the wheels is the pedal's F_b r_w whatever the shaper and
+    /// the recovery do (within the actuator's dynamics, §21.1). Unchanged without it or before t0.
+    #[inline]
+    pub fn apply_shaped_blending(&self, t_branch: f64, b: &mut Braking, t_m: f64, dt_m: f64) {
+        if self.layout.deficit.is_none() || t_branch < self.t0 {
+            return;
+        }
+        let r = self.vehicle.wheel_radius;
+        let front = b.f_front * r + self.i_tot * t_m;
+        let d_front = b.df_front * r + self.i_tot * dt_m;
+        if front >= 0.0 {
+            b.t_hyd_front = front;
+            b.t_hyd = front + b.t_hyd_rear;
+            b.dt_hyd = d_front + b.dt_hyd_rear;
+        } else {
+            // the motor brakes the front beyond its ideal share: the rear friction eases off
+            let rear = b.t_hyd_rear + front;
+            let (rear, d_rear) = if rear > 0.0 {
+                (rear, b.dt_hyd_rear + d_front)
+            } else {
+                (0.0, 0.0)
+            };
+            b.t_hyd_front = 0.0;
+            b.t_hyd_rear = rear;
+            b.t_hyd = rear;
+            b.dt_hyd = d_rear;
+            b.dt_hyd_rear = d_rear;
         }
     }
 

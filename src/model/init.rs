@@ -83,6 +83,10 @@ impl Model {
         if let Some(ib) = l.brake {
             y[ib..ib + 4].fill(0.0);
         }
+        // the shaping-aware blending's energy deficit (§21.2): none before t0
+        if let Some(id) = l.deficit {
+            y[id] = 0.0;
+        }
         y
     }
 
@@ -162,6 +166,9 @@ impl Model {
         }
         if let Some(ib) = l.brake {
             a[ib..ib + 4].fill(1e6 * angle);
+        }
+        if let Some(id) = l.deficit {
+            a[id] = 1e8 * angle;
         }
         if let Some(ib) = l.body {
             a[ib] = 1e2 * rate;

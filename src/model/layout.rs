@@ -18,6 +18,9 @@ pub struct Layout {
     pub body: Option<usize>,
     /// First of the four brake-actuator states [x_F, T_F, x_R, T_R] (§21.1), if any.
     pub brake: Option<usize>,
+    /// The regenerative energy deficit E_def of the shaping-aware blending (§21.2, Eq. 21.5)
+    /// [J], if any.
+    pub deficit: Option<usize>,
     /// Total dimension.
     pub dim: usize,
 }

@@ -273,6 +273,12 @@ impl Model {
         } else {
             None
         };
+        let deficit = if p.blending == crate::params::Blending::Shaped {
+            dim += 1;
+            Some(dim - 1)
+        } else {
+            None
+        };
         let layout = Layout {
             n,
             nq,
@@ -281,6 +287,7 @@ impl Model {
             lag,
             body,
             brake,
+            deficit,
             dim,
         };
         let k_b1 = p.brake_B1_stiffness_Nm_per_rad;

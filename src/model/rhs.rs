@@ -422,6 +422,9 @@ impl Model {
             dy[ib + 2] = dx[1];
             dy[ib + 3] = drear;
         }
+        if let Some(id) = l.deficit {
+            dy[id] = shared.deficit_rate;
+        }
         if !FULL {
             return;
         }

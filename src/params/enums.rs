@@ -224,6 +224,12 @@ codes! {
         /// Series blending: regeneration first, up to the motor envelope and the front
         /// adhesion; the friction brakes fill the rest, the rear never above its ideal share.
         Series = 1, "series";
+        /// Shaping-aware blending (§21.2, Eq. 21.5): the fixed split's regeneration target,
+        /// the front friction brake making up whatever the applied motor torque does not deliver
+        /// from t0 on (so the deceleration follows the pedal through a shaped onset), and after
+        /// the onset extra regeneration by the energy deficit accumulated against the fixed
+        /// split, the front friction reduced by the same torque.
+        Shaped = 2, "shaped";
     }
 }
 

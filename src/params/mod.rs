@@ -331,9 +331,18 @@ pub struct Params {
     /// Actuator rate limit of each axle's friction torque at the wheels R_b [N·m/s] (§21.1).
     #[serde(default = "d_brake_rate")]
     pub brake_rate_limit_Nm_per_s: f64,
-    /// Brake blending strategy (§21.2): `fixed` (the paper's split) or `series`.
+    /// Brake blending strategy (§21.2): `fixed` (the paper's split), `series` or `shaped`.
     #[serde(default)]
     pub blending: Blending,
+    /// Shaping-aware blending (§21.2, Eq. 21.5): time after t0 at which the recovery of the
+    /// onset's energy deficit starts [s].
+    #[serde(default = "d_blend_recovery_start")]
+    pub blend_recovery_start_s: f64,
+    /// Shaping-aware blending (§21.2, Eq. 21.5): recovery time constant τ_r [s] (the
+    /// recovery's smooth ramp-in lasts τ_r; the deficit then decays as e^{−t/τ_r} while the
+    /// motor envelope and the front friction leave room).
+    #[serde(default = "d_blend_recovery_time")]
+    pub blend_recovery_time_s: f64,
     /// Online metrics (spec §19): accumulate the metric outputs of the FMU on the 1e-5 s grid
     /// of §16.1 from the integrator's dense output (false: no sampling cost, outputs frozen).
     #[serde(default = "yes")]
@@ -404,6 +413,14 @@ fn d_brake_dead() -> f64 {
 fn d_brake_tau() -> f64 {
     0.04
 }
+fn d_blend_recovery_start() -> f64 {
+    0.3
+}
+
+fn d_blend_recovery_time() -> f64 {
+    1.0
+}
+
 fn d_brake_rate() -> f64 {
     40_000.0
 }

@@ -262,6 +262,28 @@ impl Params {
                 ));
             }
         }
+        // shaping-aware blending (§21.2, Eq. 21.5): it contains the fill, and is defined for the
+        // t0 scenario only
+        if self.blending == super::Blending::Shaped {
+            if self.hydraulic_fill {
+                return Err(out_of_range(
+                    "hydraulic_fill",
+                    "true with blending = 2 (shaped)".into(),
+                    "false (the shaping-aware blending's front friction already makes up what \
+                     the motor does not deliver, §21.2)"
+                        .into(),
+                ));
+            }
+            if self.driver_input {
+                return Err(out_of_range(
+                    "blending",
+                    "2 (shaped) with driver_input = true".into(),
+                    "0 fixed or 1 series (the shaping-aware blending's onset is the t0 \
+                     scenario's, §21.2)"
+                        .into(),
+                ));
+            }
+        }
         // the MD torque and the two-stage hold torque lie inside the motor envelope (§7, §15.8)
         let (lo, hi) = (self.motor_peak_regen_torque_Nm, self.motor_peak_torque_Nm);
         for (k, x) in [
