@@ -1,8 +1,9 @@
 //! Applications over the library: the paper's comparison ([`compare`]), the optimiser runs and
 //! their JSON reports ([`optimum_report`]), one Markdown/CSV table writer ([`table`]) and the
 //! reference-format trajectory CSV ([`trajectory`]), the integrators' work–precision study
-//! ([`integrators`]), the energy over a whole stop ([`stop`]) and the accurate integrator's
-//! tolerance study ([`tolerance`]).
+//! ([`integrators`]), the energy over a whole stop ([`stop`]), the shaper × blending search
+//! under the stop's energy budget with robustness corners ([`robust_problem`],
+//! [`robust_report`]) and the accurate integrator's tolerance study ([`tolerance`]).
 //!
 //! This layer sits above the physics, the solver, the optimiser and the FMI adapter: it may read
 //! [`crate::fmi2::vars`] (to name the FMU parameters of an optimum) but has no FMI ABI and no
@@ -12,6 +13,8 @@
 pub mod compare;
 pub mod integrators;
 pub mod optimum_report;
+pub mod robust_problem;
+pub mod robust_report;
 pub mod stop;
 pub mod table;
 pub mod tolerance;

@@ -12,7 +12,7 @@ use crate::sim::{SimError, Simulation};
 use serde::Serialize;
 
 /// The energy and kinematics of one stop (§21.3).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, serde::Deserialize)]
 pub struct StopMetrics {
     /// Time from t0 to rest [s].
     pub t_stop_s: f64,

@@ -108,3 +108,56 @@ def test_published_optimum_reruns_to_its_metrics(name, release_cli, tmp_path):
         args += ["--set", f"{k}={_set_value(v)}"]
     args += ["--rtol", repr(rep["final_run"]["rtol"])]
     _close(_simulate(release_cli, args, tmp_path), rep["final_run"]["metrics"], name)
+
+
+def _robust_sets(rep: dict, corner: dict) -> list[str]:
+    """`--set` arguments of a robust report's optimum at one corner (spec §21.4: backlash and
+    iso_C_R, which scales the mean mesh stiffness, times the corner's factors)."""
+    toml_name = "pgep-compliant.toml" if rep["base"] == "compliant" else "pgep-reference.toml"
+    t = R.tomllib.loads((ROOT / "src" / "data" / toml_name).read_text())
+    ov = dict(rep["overrides"])
+    for key, f in (("backlash_normal_total_mm", corner["backlash"]), ("iso_C_R", corner["stiffness"])):
+        ov[key] = float(ov.get(key, t[key])) * f
+    args = []
+    for k, v in ov.items():
+        args += ["--set", f"{k}={_set_value(v)}"]
+    return args
+
+
+@pytest.mark.parametrize("name", [p.name for p, _ in R.robust_reports()])
+def test_published_robust_optimum_reruns_to_its_metrics(name, release_cli, tmp_path):
+    """The shaper x blending optimum (robust_*.json) re-runs to its file at every corner, its
+    nominal fixed-split conventional reference too, and its stop's regenerated energy."""
+    rep = json.loads((R.RESULTS / name).read_text())
+    base = ["--compliant"] if rep["base"] == "compliant" else []
+    assert rep["command"][:2] == ["pgep", "optimize"] and "--seed" in rep["command"]
+    for r in rep["corners"]:
+        args = ["simulate", *base, *_robust_sets(rep, r["corner"]), "--rtol", repr(r["rtol"])]
+        _close(_simulate(release_cli, args, tmp_path), r["metrics"], f"{name} {r['corner']}")
+    nominal = rep["corners"][0]
+    conv = ["simulate", *base, *_robust_sets(rep, nominal["corner"]), "--set", "shaper=conventional",
+            "--set", "blending=fixed", "--rtol", repr(nominal["rtol"])]
+    _close(_simulate(release_cli, conv, tmp_path), nominal["reference"], f"{name} reference")
+    sj = tmp_path / "stop.json"
+    stop = ["stop", *base, *_robust_sets(rep, nominal["corner"]), "--set",
+            f"solver_rtol={nominal['rtol']!r}", "--set", "integrator=accurate", "--json", str(sj)]
+    r = subprocess.run([str(release_cli), *stop], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(sj.read_text())
+    for k in ("e_regen_stop_kj", "e_friction_stop_kj", "distance_m", "t_stop_s"):
+        assert math.isclose(got[k], rep["stop"][k], rel_tol=RTOL, abs_tol=ATOL), (k, got[k], rep["stop"][k])
+    # the budget the search was run under holds at the final tolerance
+    frac = rep.get("stop_energy_frac")
+    if frac:
+        assert rep["stop"]["e_regen_stop_kj"] >= frac * rep["stop_reference"]["e_regen_stop_kj"]
+
+
+def test_robust_block_renders_from_the_files():
+    """README's ROBUST block is rendered from robust_*.json / pareto_robust_*.json (a changed
+    number in a file changes the block)."""
+    reps, fronts = R.robust_reports(), R.pareto_reports()
+    if not reps:
+        pytest.skip("no robust_*.json published")
+    body = R.render_robust(reps, fronts)
+    reps[0][1]["corners"][0]["changes"]["jerk_raw_pct"] += 7.0
+    assert R.render_robust(reps, fronts) != body

@@ -4,6 +4,7 @@
 use crate::progress::Progress;
 use crate::{parse_shaper, ParamArgs};
 use pgep::app::optimum_report::{self, OptimizeOptions};
+use pgep::app::robust_report::{self, RobustOptions};
 use pgep::app::{write_file, AppError};
 use pgep::optimize::{
     self,
@@ -61,6 +62,22 @@ pub struct OptimizeArgs {
     /// Multi-objective NSGA-II over jerk, a_rp, regenerated energy lost and t_track.
     #[arg(long)]
     pareto: bool,
+    /// Brake blending of the candidates (spec §21.2; sets `blending`): fixed | series | shaped,
+    /// or the code 0 | 1 | 2. In the shaper x blending search (--stop-energy-frac, --robust) the
+    /// reference is the conventional step with the fixed split; otherwise the conventional step
+    /// with this blending.
+    #[arg(long)]
+    blending: Option<String>,
+    /// Energy budget over the whole stop (spec §21.3-§21.4): E_regen,stop >= FRAC x the
+    /// conventional fixed-split stop's (nominal parameters, vehicle integrator). Switches to
+    /// the shaper x blending search (report: the corners, the stop, CPU time).
+    #[arg(long, value_name = "FRAC")]
+    stop_energy_frac: Option<f64>,
+    /// Robustness (spec §21.4): also evaluate every candidate with the backlash and the mean
+    /// mesh stiffness x (1 - D) and x (1 + D) (four corners; D = 0.5: x0.5/x1.5) and optimise the
+    /// worst case; the nominal is reported beside. Switches to the shaper x blending search.
+    #[arg(long, value_name = "D")]
+    robust: Option<f64>,
     /// Output JSON file.
     #[arg(long, default_value = "optimum.json")]
     out: PathBuf,
@@ -76,7 +93,26 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
     if a.hydraulic_fill {
         params.hydraulic_fill = true;
     }
+    if let Some(b) = &a.blending {
+        params
+            .set_from_str("blending", b)
+            .map_err(|e| AppError::Usage(format!("--blending {b}: {e}")))?;
+    }
     params.validate()?;
+    if let Some(d) = a.robust {
+        if !(d > 0.0 && d < 1.0) {
+            return Err(AppError::Usage(format!(
+                "--robust {d}: the corners' half-width D must lie in (0, 1) (factors 1 - D, 1 + D)"
+            )));
+        }
+    }
+    if let Some(f) = a.stop_energy_frac {
+        if !(f > 0.0 && f <= 2.0) {
+            return Err(AppError::Usage(format!(
+                "--stop-energy-frac {f}: must lie in (0, 2]"
+            )));
+        }
+    }
     let space = if a.vars.is_empty() {
         default_space(params.shaper)
     } else {
@@ -121,6 +157,9 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
         expected / 60.0,
         a.rtol_final
     );
+    if a.stop_energy_frac.is_some() || a.robust.is_some() {
+        return run_robust(&a, &params, space, initial, jobs);
+    }
     if a.pareto {
         let s = Nsga2Settings {
             population: a.pop,
@@ -183,6 +222,98 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
         a.gens,
         rep.evaluations,
         rep.wall_s,
+        rep.evals_per_s,
+        out.display()
+    );
+    print!("{}", rep.summary());
+    Ok(())
+}
+
+/// The shaper x blending search under the stop's energy budget and the robustness corners
+/// (`--stop-energy-frac`, `--robust`): GA, or NSGA-II with `--pareto`.
+fn run_robust(
+    a: &OptimizeArgs,
+    params: &Params,
+    space: Vec<Var>,
+    initial: Vec<Vec<f64>>,
+    jobs: usize,
+) -> Result<(), AppError> {
+    let o = RobustOptions {
+        rtol_screen: a.rtol_screen,
+        rtol_final: a.rtol_final,
+        stop_energy_frac: a.stop_energy_frac,
+        robust: a.robust,
+        initial,
+        max_drive_after_t0: (a.max_drive_after_t0 > 0.0).then_some(a.max_drive_after_t0),
+    };
+    let n_corners = o.corners().len();
+    eprintln!(
+        "{} over shaper {} x blending {:?}: population {} over {} generations, each candidate \
+         {n_corners} transition run(s) at rtol {:e} and one stop (vehicle integrator), {jobs} threads",
+        if a.pareto { "NSGA-II" } else { "GA" },
+        params.shaper.name(),
+        params.blending,
+        a.pop,
+        a.gens + 1,
+        a.rtol_screen
+    );
+    let out = &a.out;
+    if a.pareto {
+        let s = Nsga2Settings {
+            population: a.pop,
+            generations: a.gens,
+            seed: a.seed,
+            jobs,
+            ..Default::default()
+        };
+        let mut bar = Progress::new(a.gens + 1, "NSGA-II");
+        let rep = robust_report::pareto_robust(params, space, &s, &o, |g, n| {
+            bar.set(g + 1, &format!("{n} evaluations"))
+        })?;
+        bar.finish();
+        write_file(out, &serde_json::to_string_pretty(&rep)?)?;
+        println!(
+            "NSGA-II: {} evaluations in {:.1} s wall, {:.1} s CPU ({:.2} evaluations/s); front of {} points -> {}",
+            rep.evaluations,
+            rep.wall_s,
+            rep.cpu_s,
+            rep.evaluations as f64 / rep.wall_s,
+            rep.front.len(),
+            out.display()
+        );
+        let csv = rep.front_table().csv();
+        print!("{csv}");
+        if let Some(path) = &a.front_csv {
+            write_file(path, &csv)?;
+        }
+        return Ok(());
+    }
+    let ga = GaSettings {
+        population: a.pop,
+        generations: a.gens,
+        seed: a.seed,
+        jobs,
+        ..Default::default()
+    };
+    let mut bar = Progress::new(a.gens + 1, "GA");
+    let mut rep = robust_report::optimize_robust(params, space, &ga, &o, |r| {
+        bar.set(
+            r.generation + 1,
+            &format!("best J {:.4} ({} evaluations)", r.best_f, r.evaluations),
+        )
+    })?;
+    bar.finish();
+    rep.command = std::iter::once("pgep".to_string())
+        .chain(std::env::args().skip(1))
+        .collect();
+    write_file(out, &serde_json::to_string_pretty(&rep)?)?;
+    println!(
+        "GA ({} x {}): {} evaluations in {:.1} s wall, {:.1} s CPU ({:.2} evaluations/s, {jobs} threads) -> {}",
+        a.pop,
+        a.gens,
+        rep.evaluations,
+        rep.wall_s,
+        rep.cpu_s,
         rep.evals_per_s,
         out.display()
     );
