@@ -552,7 +552,8 @@ mod tests {
         a.sort();
         b.sort();
         assert_eq!(a, b);
-        assert_eq!(keys.len(), 125);
+        // 125 + blend_recovery_start_s, blend_recovery_time_s (§21.2, Eq. 21.5)
+        assert_eq!(keys.len(), 127);
     }
 
     #[test]
