@@ -148,7 +148,7 @@ impl super::Model {
                 let e_h = y[l.eh()];
                 let de_h = y[nq + l.eh()];
                 let t_hs = -(c.k_hs * e_h + c.c_hs * de_h);
-                let f_x = c.c_kappa / c.sigma * y[ib + 1];
+                let f_x = c.kappa_over_sigma * y[ib + 1];
                 p[WHEEL] = at(
                     w_wheel,
                     t_hs - r_w * f_x,

@@ -62,4 +62,7 @@ pub struct Compliance {
     pub c_kappa: f64,
     /// Relaxation length σ [m].
     pub sigma: f64,
+    /// C_κ/σ [N/m], the tyre force per unit of the slip state F_x = (C_κ/σ) u (§15.2),
+    /// computed once (the same bits as the quotient taken per evaluation).
+    pub kappa_over_sigma: f64,
 }

@@ -204,6 +204,8 @@ impl Model {
                 c_hs: 2.0 * p.halfshaft_damping_per_side_Nms_per_rad,
                 c_kappa: 2.0 * p.tyre_slip_stiffness_per_tyre_N,
                 sigma: p.tyre_relaxation_length_m,
+                kappa_over_sigma: 2.0 * p.tyre_slip_stiffness_per_tyre_N
+                    / p.tyre_relaxation_length_m,
             })
         } else {
             None

@@ -259,7 +259,7 @@ impl Model {
                 let u = y[ib + 1];
                 let t_hs = -(c.k_hs * e_h + c.c_hs * de_h);
                 // tyre (§15.2): F_x = (C_κ/σ) u
-                let f_x = c.c_kappa / c.sigma * u;
+                let f_x = c.kappa_over_sigma * u;
                 acc_wheel = (self.i0 * t_sh - t_hs) / c.j_fd;
                 // front hub: the front hydraulic brake (§17.1)
                 let load_h = t_hs - r_w * f_x;

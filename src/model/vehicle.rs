@@ -179,7 +179,7 @@ impl Vehicle {
     /// during, after the ramp) is taken from `t_branch` so that an integration segment
     /// between breakpoints sees one smooth formula (spec §7). An outside brake pedal `pedal`
     /// (0..1, src/inputs.rs), if given, replaces the internal ramp.
-    #[inline]
+    #[inline(always)]
     pub fn severity(&self, t: f64, t_branch: f64, pedal: Option<&Ramp>) -> (f64, f64) {
         if let Some(r) = pedal {
             // outside pedal: z = z_f · pedal / pedal_final (pedal_final = 0: z = z_f · pedal)
@@ -204,7 +204,7 @@ impl Vehicle {
     }
 
     /// Motor regenerative torque limit magnitude at motor speed ω_s: min(T_gen, P/|ω_s|) [N·m].
-    #[inline]
+    #[inline(always)]
     pub fn regen_limit(&self, omega_sun: f64) -> f64 {
         let w = omega_sun.abs().max(1e-9);
         self.motor_regen_torque.min(self.motor_power / w)
@@ -213,7 +213,7 @@ impl Vehicle {
     /// Regenerative fade factor λ(v) (§17.2, Eq. 17.3) at motor speed ω_s, with v = r_w ω_s /
     /// i_tot the motor speed referred to the road: 1 at and above v_fade,hi, 0 at and below
     /// v_fade,lo (and backwards), linear between.
-    #[inline]
+    #[inline(always)]
     pub fn regen_fade(&self, omega_sun: f64) -> f64 {
         let v = self.wheel_radius * omega_sun / self.ratio_total;
         if v >= self.fade_high {
@@ -226,7 +226,7 @@ impl Vehicle {
     }
 
     /// Driving torque limit at motor speed ω_s: min(T_max, P/|ω_s|) [N·m].
-    #[inline]
+    #[inline(always)]
     pub fn drive_limit(&self, omega_sun: f64) -> f64 {
         let w = omega_sun.abs().max(1e-9);
         self.motor_peak_torque.min(self.motor_power / w)
@@ -235,14 +235,14 @@ impl Vehicle {
     /// Braking demand, ideal front/rear split and electric/hydraulic split at time t and motor
     /// speed ω_s (spec §7, [W21] Eqs. 14–17 corrected: axle totals, F_xF = F_b (L_R + z h_g)/L).
     /// `pedal`: the outside brake pedal, if switched on ([`Vehicle::severity`]).
-    #[inline]
+    #[inline(always)]
     pub fn braking(&self, t: f64, t_branch: f64, omega_sun: f64, pedal: Option<&Ramp>) -> Braking {
         self.braking_at(&self.brake_forces(t, t_branch, pedal), omega_sun)
     }
 
     /// The speed-independent part of [`Vehicle::braking`] at time t: severity and the ideal
     /// axle forces (§7), shared by the model and the rigid reference (§8) at one instant.
-    #[inline]
+    #[inline(always)]
     pub fn brake_forces(&self, t: f64, t_branch: f64, pedal: Option<&Ramp>) -> BrakeForces {
         let (z, dz) = self.severity(t, t_branch, pedal);
         let l = self.wheelbase();
@@ -263,7 +263,7 @@ impl Vehicle {
 
     /// [`Vehicle::braking`] from its speed-independent part `forces` at motor speed ω_s: the
     /// regenerative fade (§17.2), the motor envelope and the electric/hydraulic split (§7).
-    #[inline]
+    #[inline(always)]
     pub fn braking_at(&self, forces: &BrakeForces, omega_sun: f64) -> Braking {
         let BrakeForces {
             z,
