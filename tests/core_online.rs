@@ -8,7 +8,7 @@ use pgep::metrics::online::{OnlineMetrics, GRID_DT};
 use pgep::metrics::{self, butter_lowpass_sos, sosfilt, sosfilt_zi, Metrics};
 use pgep::model::driver::TransitionKind;
 use pgep::params::Params;
-use pgep::sim::{Outputs, Simulation};
+use pgep::sim::{Outputs, Simulation, SolverSettings};
 
 const H: f64 = GRID_DT;
 const T0: f64 = 0.2;
@@ -219,4 +219,23 @@ fn triggers_can_be_switched_off() {
     assert_eq!((om.transition_kind(), om.transition_count()), (0, 0));
     assert!(om.lash_crossings() >= 1);
     assert_eq!(om.transition_lash_time(), -1.0);
+}
+
+/// `Simulation::offline` (the CLI's and the optimiser's runs): no online metrics, and every
+/// 1e-5 s sample of a run is the same bits as with them on (both sets).
+#[test]
+fn offline_simulation_samples_the_same_bits() {
+    for p in [Params::reference(), Params::compliant()] {
+        let s = SolverSettings::from_params(&p);
+        let mut on = Simulation::with_settings(&p, s).unwrap();
+        let mut off = Simulation::offline(&p, s).unwrap();
+        assert!(on.online_metrics().is_some() && off.online_metrics().is_none());
+        let a = on.run_sampled(0.26, 1e-5).unwrap();
+        let b = off.run_sampled(0.26, 1e-5).unwrap();
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "sample at t = {}", x.t);
+        }
+        assert_eq!(on.state_vector(), off.state_vector());
+    }
 }

@@ -88,7 +88,7 @@ pub fn candidates() -> Vec<[f64; 3]> {
 pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
     let settings = SolverSettings::with_rtol(base, rtol);
     let start = Instant::now();
-    let mut sim = Simulation::with_settings(base, settings)?;
+    let mut sim = Simulation::offline(base, settings)?;
     let rec = sim.run_sampled(base.sim_end_s, GRID)?;
     let m = metrics::compute(&rec, GRID, base, sim.model().db_s);
     let wall = start.elapsed().as_secs_f64();

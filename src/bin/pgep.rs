@@ -275,7 +275,7 @@ fn run(cli: Cli) -> Result<(), AppError> {
                 )));
             }
             let start = std::time::Instant::now();
-            let mut sim = Simulation::with_settings(&params, settings)?;
+            let mut sim = Simulation::offline(&params, settings)?;
             for w in &sim.model().gear.warnings {
                 eprintln!("warning: {w}");
             }

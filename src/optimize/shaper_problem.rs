@@ -139,7 +139,7 @@ impl ShaperProblem {
         let settings = SolverSettings::with_rtol(&base, rtol);
         let mut conv = base.clone();
         conv.shaper = ShaperKind::Conventional;
-        let mut sim = Simulation::with_settings(&conv, settings)?;
+        let mut sim = Simulation::offline(&conv, settings)?;
         let t0 = base.transition_time_s;
         let db_s = sim.model().db_s;
         let mut md_samples = Vec::with_capacity((t0 / METRIC_DT) as usize + 2);
@@ -201,7 +201,7 @@ impl ShaperProblem {
 
     /// A new simulation of `p` at the screening tolerance, restored to the MD snapshot.
     fn candidate_sim(&self, p: &Params) -> Result<Simulation, SimError> {
-        let mut sim = Simulation::with_settings(p, self.settings)?;
+        let mut sim = Simulation::offline(p, self.settings)?;
         if sim.model().layout != self.layout {
             return Err(SimError::BadState(format!(
                 "candidate layout {:?} differs from the MD snapshot's {:?}",
@@ -316,7 +316,7 @@ impl Problem for ShaperProblem {
 /// A full run from t = 0 at relative tolerance `rtol` (the final re-run of an optimum):
 /// the 1e-5 s record and its metrics.
 pub fn full_run(p: &Params, rtol: f64) -> Result<(Vec<Outputs>, Metrics), SimError> {
-    let mut sim = Simulation::with_settings(p, SolverSettings::with_rtol(p, rtol))?;
+    let mut sim = Simulation::offline(p, SolverSettings::with_rtol(p, rtol))?;
     let rec = sim.run_sampled(p.sim_end_s, METRIC_DT)?;
     let m = metrics::compute(&rec, METRIC_DT, p, sim.model().db_s);
     Ok((rec, m))

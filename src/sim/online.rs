@@ -56,6 +56,16 @@ impl Simulation {
         ));
     }
 
+    /// A simulation of `params` without the online metrics (§19; `online_metrics = false`), for
+    /// callers that take their own samples or none (the CLI, the optimiser, the studies): the
+    /// same trajectory bits (tests/core_online.rs), without the cost of the 1e-5 s grid
+    /// samples that nobody would read.
+    pub fn offline(params: &Params, settings: SolverSettings) -> Result<Self, SimError> {
+        let mut p = params.clone();
+        p.online_metrics = false;
+        Self::with_settings(&p, settings)
+    }
+
     /// The online metrics (§19) through the last grid sample at or before the current time;
     /// `None` with `online_metrics = false`.
     pub fn online_metrics(&self) -> Option<&OnlineMetrics> {

@@ -201,7 +201,7 @@ fn time_one_evaluation(params: &Params, rtol: f64) -> Result<f64, AppError> {
     .into_iter()
     .fold(0.0, f64::max);
     let start = std::time::Instant::now();
-    let mut sim = Simulation::with_settings(params, SolverSettings::with_rtol(params, rtol))
+    let mut sim = Simulation::offline(params, SolverSettings::with_rtol(params, rtol))
         .map_err(|e| AppError::Usage(format!("cannot build the model: {e}")))?;
     let _ = sim.run_sampled(t_end, 1e-5);
     Ok(start.elapsed().as_secs_f64())
