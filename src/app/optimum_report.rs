@@ -121,6 +121,10 @@ pub struct OptimumReport {
     pub ga: GaSettings,
     /// Number of evaluations.
     pub evaluations: usize,
+    /// Distinct candidates simulated (a repeated decision vector reuses its result; 0 in
+    /// files written before this field).
+    #[serde(default)]
+    pub distinct_evaluations: usize,
     /// Wall time of the GA [s].
     pub wall_s: f64,
     /// Evaluations per second of wall time.
@@ -323,6 +327,7 @@ pub fn optimize_shaper<F: FnMut(&GenerationRecord)>(
         violation: res.eval.violation,
         ga: o.ga.clone(),
         evaluations: res.evaluations,
+        distinct_evaluations: res.distinct_evaluations,
         wall_s: wall,
         evals_per_s: res.evaluations as f64 / wall.max(1e-9),
         history: res.history,

@@ -6,6 +6,7 @@ use super::{
     deb_better, evaluate_all, latin_hypercube, polynomial_mutation, sbx, Evaluation, Problem, Rng,
 };
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 
 /// GA settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,8 +80,48 @@ pub struct GaResult<A> {
     pub aux: A,
     /// Convergence history, one record per generation.
     pub history: Vec<GenerationRecord>,
-    /// Total number of evaluations.
+    /// Total number of evaluations (candidates scored, repeats included).
     pub evaluations: usize,
+    /// Distinct candidates actually evaluated: a repeat of a decision vector already
+    /// evaluated in the run (the same bits) takes its stored result ([`Problem::evaluate`] is
+    /// a pure function of `x`, so the run's outcome is unchanged).
+    pub distinct_evaluations: usize,
+}
+
+/// The results of every decision vector evaluated in a run, keyed by the bits of `x`.
+struct Cache<A> {
+    seen: HashMap<Vec<u64>, (Evaluation, A)>,
+}
+
+impl<A: Clone + Send> Cache<A> {
+    fn key(x: &[f64]) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// `evaluate_all` on the vectors not evaluated before (each distinct one once, in order),
+    /// the stored results for the others; results in the order of `xs`.
+    fn evaluate<P: Problem<Aux = A>>(
+        &mut self,
+        problem: &P,
+        xs: &[Vec<f64>],
+        jobs: usize,
+    ) -> Vec<(Evaluation, A)> {
+        let mut fresh: Vec<Vec<f64>> = Vec::new();
+        let mut pending: HashMap<Vec<u64>, ()> = HashMap::new();
+        for x in xs {
+            let k = Self::key(x);
+            if !self.seen.contains_key(&k) && pending.insert(k, ()).is_none() {
+                fresh.push(x.clone());
+            }
+        }
+        let res = evaluate_all(problem, &fresh, jobs);
+        for (x, r) in fresh.iter().zip(res) {
+            self.seen.insert(Self::key(x), r);
+        }
+        xs.iter()
+            .map(|x| self.seen[&Self::key(x)].clone())
+            .collect()
+    }
 }
 
 /// Runs the GA on `problem`. `initial` points (clamped to the box) replace the first members of
@@ -104,7 +145,10 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
             .collect();
     }
     let pm = settings.mutation_prob.unwrap_or(1.0 / n.max(1) as f64);
-    let mut evals = evaluate_all(problem, &pop, settings.jobs);
+    let mut cache = Cache {
+        seen: HashMap::new(),
+    };
+    let mut evals = cache.evaluate(problem, &pop, settings.jobs);
     let mut count = np;
     let mut history = Vec::new();
     let best_of = |evals: &[(Evaluation, P::Aux)]| {
@@ -191,7 +235,7 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
         }
         let todo: Vec<usize> = (0..np).filter(|&i| next_evals[i].is_none()).collect();
         let xs: Vec<Vec<f64>> = todo.iter().map(|&i| next[i].clone()).collect();
-        let res = evaluate_all(problem, &xs, settings.jobs);
+        let res = cache.evaluate(problem, &xs, settings.jobs);
         count += xs.len();
         for (&i, r) in todo.iter().zip(res) {
             next_evals[i] = Some(r);
@@ -215,6 +259,7 @@ pub fn minimize<P: Problem, F: FnMut(&GenerationRecord)>(
         aux: best.2,
         history,
         evaluations: count,
+        distinct_evaluations: cache.seen.len(),
     }
 }
 
@@ -234,6 +279,66 @@ mod tests {
                 (),
             )
         }
+    }
+
+    /// Counts its evaluations and records the vectors it saw.
+    struct Counting(std::sync::Mutex<Vec<Vec<f64>>>);
+    impl Problem for Counting {
+        type Aux = usize;
+        fn bounds(&self) -> Vec<(f64, f64)> {
+            vec![(-5.0, 5.0); 2]
+        }
+        fn evaluate(&self, x: &[f64]) -> (Evaluation, usize) {
+            self.0.lock().unwrap().push(x.to_vec());
+            (Evaluation::single(x[0] * x[0] + x[1] * x[1]), x.len())
+        }
+    }
+
+    #[test]
+    fn repeated_vectors_are_evaluated_once() {
+        // no crossover, no mutation: every child is a copy of a parent, so only the initial
+        // population is ever evaluated and the best stays its best member
+        let s = GaSettings {
+            population: 12,
+            generations: 5,
+            crossover_prob: 0.0,
+            mutation_prob: Some(0.0),
+            jobs: 2,
+            ..Default::default()
+        };
+        let prob = Counting(std::sync::Mutex::new(Vec::new()));
+        let r = minimize(&prob, &s, &[], |_| {});
+        let seen = prob.0.lock().unwrap().clone();
+        assert_eq!(seen.len(), 12, "only the initial population runs");
+        assert_eq!(r.distinct_evaluations, 12);
+        assert_eq!(r.evaluations, 12 + 5 * 10, "repeats still count as scored");
+        let best = seen
+            .iter()
+            .map(|x| x[0] * x[0] + x[1] * x[1])
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(r.eval.f[0], best);
+        // with the operators on: no vector is evaluated twice, and the scored count is unchanged
+        let s = GaSettings {
+            population: 20,
+            generations: 30,
+            jobs: 2,
+            ..Default::default()
+        };
+        let prob = Counting(std::sync::Mutex::new(Vec::new()));
+        let r = minimize(&prob, &s, &[], |_| {});
+        let mut keys: Vec<Vec<u64>> = prob
+            .0
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|x| x.iter().map(|v| v.to_bits()).collect())
+            .collect();
+        let n = keys.len();
+        keys.sort();
+        keys.dedup();
+        assert_eq!(keys.len(), n, "a vector evaluated twice");
+        assert_eq!(r.distinct_evaluations, n);
+        assert_eq!(r.evaluations, 20 + 30 * 18);
     }
 
     #[test]

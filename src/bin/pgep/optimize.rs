@@ -178,10 +178,11 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
         .collect();
     write_file(out, &serde_json::to_string_pretty(&rep)?)?;
     println!(
-        "GA ({} x {}): {} evaluations in {:.1} s wall ({:.2} evaluations/s, {jobs} threads) -> {}",
+        "GA ({} x {}): {} evaluations ({} distinct candidates simulated) in {:.1} s wall ({:.2} evaluations/s, {jobs} threads) -> {}",
         a.pop,
         a.gens,
         rep.evaluations,
+        rep.distinct_evaluations,
         rep.wall_s,
         rep.evals_per_s,
         out.display()
