@@ -1,6 +1,7 @@
 //! Bit-exact fingerprint and timing of the standard scenario (issue 12): every field of every
 //! 1e-5 s sample (`Outputs`, Debug = shortest round-trip decimal, so equal text ⇔ equal bits)
-//! hashed (FNV-1a 64), with the solver statistics and the CPU time of the unsampled run.
+//! hashed (FNV-1a 64), with the solver statistics and the wall time (best of `reps`) of the
+//! unsampled run with and without the online metrics.
 //! `cargo run --release --example bit_dump [rtol|default] [reps] [hash|time]`; compare the
 //! printed lines of two builds to prove a change keeps the same bits (`time`: only the
 //! unsampled runs, for instruction counts under valgrind).
