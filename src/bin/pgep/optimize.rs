@@ -5,7 +5,7 @@ use crate::progress::Progress;
 use crate::{parse_shaper, ParamArgs};
 use pgep::app::optimum_report::{self, OptimizeOptions};
 use pgep::app::robust_report::{self, RobustOptions};
-use pgep::app::{write_file, AppError};
+use pgep::app::{robust_problem, stop, write_file, AppError};
 use pgep::optimize::{
     self,
     ga::GaSettings,
@@ -145,11 +145,18 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
     // the expected duration, before the run: one candidate-length run of the set at the
     // screening tolerance, times the evaluations, over the threads
     let evaluations = a.pop * (a.gens + 1);
-    let t_eval = time_one_evaluation(&params, a.rtol_screen)?;
+    let robust = a.stop_energy_frac.is_some() || a.robust.is_some();
+    let t_eval = if robust {
+        // each candidate of the robust search: one transition run per corner and one stop
+        let corners = robust_options(&a, Vec::new()).corners().len();
+        corners as f64 * time_one_evaluation(&params, a.rtol_screen)? + time_one_stop(&params)?
+    } else {
+        time_one_evaluation(&params, a.rtol_screen)?
+    };
     let expected = expected_duration(evaluations, t_eval, jobs);
     eprintln!(
         "{}: population {} over {} generations (with the initial one): at most {evaluations} \
-         screening runs of ~{t_eval:.2} s on {jobs} threads, expected ~{expected:.0} s \
+         candidates of ~{t_eval:.2} s of runs each on {jobs} threads, expected ~{expected:.0} s \
          (~{:.1} min) plus the final re-run at rtol {:e}; the bar shows the ETA",
         if a.pareto { "NSGA-II" } else { "GA" },
         a.pop,
@@ -157,7 +164,7 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
         expected / 60.0,
         a.rtol_final
     );
-    if a.stop_energy_frac.is_some() || a.robust.is_some() {
+    if robust {
         return run_robust(&a, &params, space, initial, jobs);
     }
     if a.pareto {
@@ -239,14 +246,7 @@ fn run_robust(
     initial: Vec<Vec<f64>>,
     jobs: usize,
 ) -> Result<(), AppError> {
-    let o = RobustOptions {
-        rtol_screen: a.rtol_screen,
-        rtol_final: a.rtol_final,
-        stop_energy_frac: a.stop_energy_frac,
-        robust: a.robust,
-        initial,
-        max_drive_after_t0: (a.max_drive_after_t0 > 0.0).then_some(a.max_drive_after_t0),
-    };
+    let o = robust_options(a, initial);
     let n_corners = o.corners().len();
     eprintln!(
         "{} over shaper {} x blending {:?}: population {} over {} generations, each candidate \
@@ -336,6 +336,27 @@ fn time_one_evaluation(params: &Params, rtol: f64) -> Result<f64, AppError> {
     let mut sim = Simulation::offline(params, SolverSettings::with_rtol(params, rtol))
         .map_err(|e| AppError::Usage(format!("cannot build the model: {e}")))?;
     let _ = sim.run_sampled(t_end, 1e-5);
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// The robust search's options from the command line, with the initial points `initial`.
+fn robust_options(a: &OptimizeArgs, initial: Vec<Vec<f64>>) -> RobustOptions {
+    RobustOptions {
+        rtol_screen: a.rtol_screen,
+        rtol_final: a.rtol_final,
+        stop_energy_frac: a.stop_energy_frac,
+        robust: a.robust,
+        initial,
+        max_drive_after_t0: (a.max_drive_after_t0 > 0.0).then_some(a.max_drive_after_t0),
+    }
+}
+
+/// Wall time [s] of one stop of `params` as the robust search runs it (the vehicle
+/// integrator, `robust_problem::stop_params`).
+fn time_one_stop(params: &Params) -> Result<f64, AppError> {
+    let start = std::time::Instant::now();
+    stop::stop(&robust_problem::stop_params(params))
+        .map_err(|e| AppError::Usage(format!("cannot run the stop: {e}")))?;
     Ok(start.elapsed().as_secs_f64())
 }
 
