@@ -2,13 +2,14 @@
 //! arbitrary times, breakpoints at the input discontinuities, dense sampling on fixed grids
 //! and value-based save/restore. The FMU, the CLI and the optimiser all drive this type.
 
+pub(crate) mod grid;
 mod online;
 mod realtime;
 mod snapshot;
 mod switches;
 pub use realtime::{stability_limit, STABILITY_GUARD};
 
-use crate::metrics::online::{OnlineMetrics, Sample, Triggers};
+use crate::metrics::online::{OnlineMetrics, Sample, Triggers, GRID_DT};
 use crate::model::driver::TransitionKind;
 use crate::model::friction::{self, N_FRICTION};
 pub use crate::model::Outputs;
@@ -436,12 +437,12 @@ impl Simulation {
         if self.fixed.is_some() {
             return self.advance_fixed(t_end, dt, sink);
         }
-        // next grid index strictly after the current time
-        let mut k_next = dt.map(|d| (self.t / d + 1e-9).floor() as u64 + 1);
+        // next grid index after the current time (a point at it was taken)
+        let mut k_next = dt.map(|d| grid::first_sample_after(self.t, d));
         // online metrics (§19): a grid sample at the current point not yet taken (t = 0)
         if let Some(om) = self.online.as_deref_mut() {
             om.align(self.t);
-            if om.next_time() <= self.t + 1e-12 * (1.0 + self.t) {
+            if om.next_time() <= self.t + grid::point_tol(self.t, GRID_DT) {
                 Self::online_push(om, &self.model, &self.run, self.t, &self.y);
             }
         }

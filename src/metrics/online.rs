@@ -6,7 +6,7 @@
 
 use super::{butter_lowpass_sos, sosfilt_zi, Sos};
 use crate::model::driver::TransitionKind;
-use crate::sim::Outputs;
+use crate::sim::{grid, Outputs};
 use serde::{Deserialize, Serialize};
 
 /// Grid interval of the online metrics h [s]: the authoritative metric grid of §16.1 (the
@@ -225,7 +225,7 @@ impl OnlineMetrics {
     /// (a state restored without online metrics): the metrics then start at `t`.
     pub fn align(&mut self, t: f64) {
         if self.next_time() < t - GRID_TOL * GRID_DT {
-            self.k_next = (t / GRID_DT - GRID_TOL).ceil().max(0.0) as u64;
+            self.k_next = grid::first_after(t, GRID_DT, -grid::point_tol(t, GRID_DT));
         }
     }
 

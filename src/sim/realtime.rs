@@ -7,8 +7,9 @@
 //! conditions §15.8, driver reversals §18.2) are tested at every step's end, as a sampled
 //! controller would. Deterministic: the same inputs give the same bits.
 
-use super::{SimError, Simulation};
+use super::{grid, SimError, Simulation};
 use crate::metrics::online::Sample;
+use crate::metrics::online::GRID_DT;
 use crate::model::modes;
 use crate::model::rhs::Segment;
 use crate::model::Outputs;
@@ -92,15 +93,12 @@ impl FixedStep {
     }
 }
 
-/// The first point k h of the step grid more than 1e-6 h after t: robust at any t (at t = 256 s
-/// and h = 1e-5 s the index t/h is 2.56e7, where an absolute index tolerance such as 1e-9 is
-/// below the rounding of t/h and a grid point could fall on or before t).
+/// The first point k h of the step grid more than 1e-6 h after t: robust at any t
+/// ([`grid::first_after`]; at t = 256 s and h = 1e-5 s the index t/h is 2.56e7, where an
+/// absolute index tolerance such as 1e-9 is below the rounding of t/h and a grid point could
+/// fall on or before t).
 fn next_grid_point(t: f64, h: f64) -> f64 {
-    let mut k = (t / h).floor();
-    while k * h <= t + 1e-6 * h {
-        k += 1.0;
-    }
-    k * h
+    grid::first_after(t, h, 1e-6 * h) as f64 * h
 }
 
 impl Simulation {
@@ -128,14 +126,14 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let h = fx.h;
         let dim = self.model.layout.dim;
-        let mut k_next = dt.map(|d| (self.t / d + 1e-9).floor() as u64 + 1);
+        let mut k_next = dt.map(|d| grid::first_sample_after(self.t, d));
         let mut y1 = [0.0f64; 64];
         let mut f1 = [0.0f64; 64];
         let mut ys = [0.0f64; 64];
         // online metrics (§19): a grid sample at the current point not yet taken (t = 0)
         if let Some(om) = self.online.as_deref_mut() {
             om.align(self.t);
-            if om.next_time() <= self.t + 1e-12 * (1.0 + self.t) {
+            if om.next_time() <= self.t + grid::point_tol(self.t, GRID_DT) {
                 Self::online_push(om, &self.model, &self.run, self.t, &self.y);
             }
         }

@@ -4,6 +4,7 @@
 //! (DOP853) and the fixed-step path.
 
 use super::*;
+use crate::metrics::online::GRID_DT;
 
 impl Simulation {
     /// The grid points at the current time (a sample of `dt` with index `k_next`, and the next
@@ -14,12 +15,13 @@ impl Simulation {
         k_next: &mut Option<u64>,
         sink: &mut F,
     ) {
-        let at_end = |tk: f64| (tk - self.t).abs() <= 1e-12 * (1.0 + self.t);
-        let s_due = matches!((dt, *k_next), (Some(d), Some(k)) if at_end(k as f64 * d));
+        let t = self.t;
+        let s_due =
+            matches!((dt, *k_next), (Some(d), Some(k)) if grid::at_point(k as f64 * d, t, d));
         let o_due = self
             .online
             .as_deref()
-            .is_some_and(|om| at_end(om.next_time()));
+            .is_some_and(|om| grid::at_point(om.next_time(), t, GRID_DT));
         if s_due || o_due {
             let o = self.model.outputs_at(&self.run, self.t, &self.y);
             if s_due {
