@@ -101,6 +101,31 @@ fn next_grid_point(t: f64, h: f64) -> f64 {
     grid::first_after(t, h, 1e-6 * h) as f64 * h
 }
 
+/// Magnitude below which a component of the state or of its derivative is set to zero after
+/// each fixed step (SI units of each: rad, rad/s, N·m, J, m, and their rates).
+///
+/// At rest the vibrations left by a stop decay exponentially; after a few seconds their
+/// components pass 1e-308 into the subnormal range, where every operation on them takes a
+/// microcode assist (~100 cycles on x86): a step at rest then cost ~5× a moving one (measured
+/// in the latency bench, driver mode, 20 s stop-and-go: 0.7 ms instead of 0.15 ms per 1 ms call
+/// with the subnormal components, 0.15 ms with them set to 0). Setting a component below
+/// 1e-100 to a zero of its sign is a perturbation 90 orders below the absolute tolerance of any
+/// state (≥ 1e-10) and below the rounding of every component of physical size, and it keeps
+/// products of up to three such components out of the subnormal range. It changes no result
+/// where no component has decayed below 1e-100 (every moving run: exact zeros are left as
+/// they are); at rest it changes components that were below 1e-100 to 0.
+pub const FLUSH_BELOW: f64 = 1e-100;
+
+/// Sets the components of `v` with 0 < |x| < [`FLUSH_BELOW`] to a zero of their sign.
+#[inline]
+fn flush_tiny(v: &mut [f64]) {
+    for x in v.iter_mut() {
+        if x.abs() < FLUSH_BELOW {
+            *x = 0.0f64.copysign(*x);
+        }
+    }
+}
+
 impl Simulation {
     /// [`Simulation::advance_sampled`] with the fixed-step integrator.
     pub(super) fn advance_fixed<F: FnMut(&Outputs)>(
@@ -251,6 +276,8 @@ impl Simulation {
             self.t = end;
             self.y.copy_from_slice(&y1[..dim]);
             fx.f.copy_from_slice(&f1[..dim]);
+            flush_tiny(&mut self.y);
+            flush_tiny(&mut fx.f);
             // the derivative at the end belongs to this segment's branch: at a breakpoint or the
             // target (where the inputs may change) the next segment's formula may differ
             fx.f_valid = end < hard;
