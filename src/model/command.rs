@@ -224,7 +224,12 @@ impl Model {
 
     /// The motor envelope (§7, §17.2) on the command (cmd, dcmd) at motor speed ω_s.
     #[inline(always)]
-    fn envelope(&self, (cmd, dcmd): (f64, f64), omega_sun: f64, b: &Braking) -> (f64, f64) {
+    pub(super) fn envelope(
+        &self,
+        (cmd, dcmd): (f64, f64),
+        omega_sun: f64,
+        b: &Braking,
+    ) -> (f64, f64) {
         // under a brake command the regenerative envelope fades with the speed (§17.2): the
         // motor never drives the car backwards while braking
         let lo = if b.z > 0.0 {

@@ -57,8 +57,17 @@ impl Model {
         let b = self
             .vehicle
             .braking(t, t_branch, w_s, run.inputs.brake_pedal.as_ref());
-        let (cmd, _) = self.motor_command(run, t, t_branch, w_s, &b);
-        (cmd, self.driver_demand(run, t, w_s, &b).0)
+        let dem = self.driver_demand(run, t, w_s, &b);
+        let raw = match (&self.driver, &run.driver) {
+            // the demand evaluated once for the command and the return value (the same bits as
+            // `motor_command`, which evaluates it again inside)
+            (Some(d), Some(st)) => {
+                d.command(st, &self.shaper, run.shaper.as_ref(), t, t_branch, dem)
+            }
+            (Some(_), None) => dem,
+            (None, _) => return (self.motor_command(run, t, t_branch, w_s, &b).0, dem.0),
+        };
+        (self.envelope(raw, w_s, &b).0, dem.0)
     }
 
     /// Event value of the driver mode's demand reversal at (t, y) (§18.2; 1 without the

@@ -52,6 +52,10 @@ impl Simulation {
             let m = &self.model;
             let speeds = m.friction_speeds(&self.y);
             let mut step = None;
+            // the friction quantities of every DOF at this point, evaluated once for all the
+            // stuck DOFs (their loads and capacities, §17.1: a braking and a motor command for
+            // the model and for the reference each)
+            let mut points = None;
             for k in (0..N_FRICTION).filter(|&k| m.friction_watched(k)) {
                 let s = self.run.friction.mode[k];
                 let flagged = flag == Some(k) && !changed;
@@ -60,7 +64,9 @@ impl Simulation {
                     break;
                 }
                 if s == 0 {
-                    let p = m.friction_points(&self.run, self.t, tb, &self.y)[k];
+                    let p = points
+                        .get_or_insert_with(|| m.friction_points(&self.run, self.t, tb, &self.y))
+                        [k];
                     let g = friction::event_value(0, &p);
                     if g < 0.0 || (flagged && p.load != 0.0) {
                         step = Some((k, false));
