@@ -139,3 +139,41 @@ fn online_metrics_on_the_fixed_step_path() {
         Params::reference().transition_time_s
     );
 }
+
+/// At rest after a stop the decaying vibrations never reach the subnormal range (< 2.2e-308,
+/// where each operation takes a microcode assist and a step cost ~5x a moving one): the
+/// fixed-step path sets components below 1e-100 to zero (spec §20), both fixed-step
+/// integrators, 6 s held on the brake after a launch.
+#[test]
+fn no_subnormal_state_at_rest() {
+    use pgep::inputs::Ramp;
+    use pgep::params::ShaperKind;
+    for integrator in [Integrator::Realtime, Integrator::Vehicle] {
+        let mut p = Params::reference();
+        p.driver_input = true;
+        p.initial_speed_kmh = 0.0;
+        p.md_motor_torque_Nm = 0.0;
+        p.shaper = ShaperKind::Tsrbm;
+        let mut s = rt(p, integrator, 1e-5);
+        let mut at_rest = 0;
+        for k in 0..10_000 {
+            let t = k as f64 * 1e-3;
+            let (a, b) = if t < 2.0 { (0.3, 0.0) } else { (0.0, 0.2) };
+            let mut u = s.inputs();
+            u.accel_pedal = Some(Ramp::constant(a));
+            u.brake_pedal = Some(Ramp::constant(b));
+            s.set_inputs(u).unwrap();
+            s.advance_to(t + 1e-3).unwrap();
+            if s.friction().mode == [0, 0, 0] {
+                at_rest += 1;
+            }
+            let y = s.state_vector();
+            assert!(
+                y.iter().all(|v| !v.is_subnormal()),
+                "{integrator:?}, t = {}: {y:?}",
+                t + 1e-3
+            );
+        }
+        assert!(at_rest > 4000, "{integrator:?}: {at_rest} ms at rest");
+    }
+}
