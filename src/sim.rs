@@ -7,7 +7,7 @@ mod online;
 mod realtime;
 mod snapshot;
 mod switches;
-pub use realtime::{stability_limit, STABILITY_GUARD};
+pub use realtime::{stability_limit, FLUSH_BELOW, STABILITY_GUARD};
 
 use crate::metrics::online::{OnlineMetrics, Sample, Triggers, GRID_DT};
 use crate::model::driver::TransitionKind;

@@ -142,8 +142,9 @@ fn online_metrics_on_the_fixed_step_path() {
 
 /// At rest after a stop the decaying vibrations never reach the subnormal range (< 2.2e-308,
 /// where each operation takes a microcode assist and a step cost ~5x a moving one): the
-/// fixed-step path sets components below 1e-100 to zero (spec §20), both fixed-step
-/// integrators, 6 s held on the brake after a launch.
+/// fixed-step path sets components below 1e-100 to zero (spec §20), of the state and of the
+/// online metrics' comfort filter, both fixed-step integrators, held on the brake after a
+/// launch until t = 40 s (the filter passes 1e-308 after about 30 s at rest).
 #[test]
 fn no_subnormal_state_at_rest() {
     use pgep::inputs::Ramp;
@@ -156,7 +157,7 @@ fn no_subnormal_state_at_rest() {
         p.shaper = ShaperKind::Tsrbm;
         let mut s = rt(p, integrator, 1e-5);
         let mut at_rest = 0;
-        for k in 0..10_000 {
+        for k in 0..40_000 {
             let t = k as f64 * 1e-3;
             let (a, b) = if t < 2.0 { (0.3, 0.0) } else { (0.0, 0.2) };
             let mut u = s.inputs();
@@ -173,7 +174,14 @@ fn no_subnormal_state_at_rest() {
                 "{integrator:?}, t = {}: {y:?}",
                 t + 1e-3
             );
+            // the online metrics' comfort filter (§19) too
+            let jc = s.online_metrics().map_or(0.0, |om| om.jerk_comfort());
+            assert!(
+                !jc.is_subnormal(),
+                "{integrator:?}, t = {}: {jc:e}",
+                t + 1e-3
+            );
         }
-        assert!(at_rest > 4000, "{integrator:?}: {at_rest} ms at rest");
+        assert!(at_rest > 34_000, "{integrator:?}: {at_rest} ms at rest");
     }
 }

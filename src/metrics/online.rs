@@ -345,6 +345,18 @@ impl OnlineMetrics {
         self.k_next += 1;
     }
 
+    /// Sets the comfort filter's state components with 0 < |z| < `below` to a zero of their
+    /// sign (the fixed-step path, [`crate::sim::FLUSH_BELOW`]): at rest the jerk is 0 and the
+    /// filter's state decays exponentially into the subnormal range, where every operation
+    /// takes a microcode assist (a 1 ms step at rest after a stop cost ~1.4x a moving one).
+    pub fn flush_tiny(&mut self, below: f64) {
+        for z in self.z.iter_mut().flatten() {
+            if z.abs() < below {
+                *z = 0.0f64.copysign(*z);
+            }
+        }
+    }
+
     /// Grid samples taken.
     pub fn samples(&self) -> u64 {
         self.n_samples

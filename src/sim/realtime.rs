@@ -278,6 +278,9 @@ impl Simulation {
             fx.f.copy_from_slice(&f1[..dim]);
             flush_tiny(&mut self.y);
             flush_tiny(&mut fx.f);
+            if let Some(om) = self.online.as_deref_mut() {
+                om.flush_tiny(FLUSH_BELOW);
+            }
             // the derivative at the end belongs to this segment's branch: at a breakpoint or the
             // target (where the inputs may change) the next segment's formula may differ
             fx.f_valid = end < hard;
