@@ -6,6 +6,14 @@
 //! (the dead zone of §4.2 is continuous), and the discrete switches (stick/slip §17.1, shaper
 //! conditions §15.8, driver reversals §18.2) are tested at every step's end, as a sampled
 //! controller would. Deterministic: the same inputs give the same bits.
+//!
+//! Work per step besides its 4 evaluations, the same moving or at rest: the stick/slip test
+//! (§17.1) evaluates the friction quantities once per pass for all stuck DOFs (at most
+//! 4·N_FRICTION passes, one unless a mode changes), the driver reversal test (§18.2) two
+//! command evaluations, the shaper test (§15.8) at most 8 passes, one output evaluation per
+//! grid sample inside the step (⌈h / 1e-5 s⌉ + 1 of the online metrics, §19, and those of
+//! `dt`), and the flush of the components below [`FLUSH_BELOW`] (O(dim)), which keeps the
+//! arithmetic at rest out of the subnormal range.
 
 use super::{grid, SimError, Simulation};
 use crate::metrics::online::Sample;
