@@ -6,7 +6,7 @@
 
 use super::{butter_lowpass_sos, sosfilt_zi, Sos};
 use crate::model::driver::TransitionKind;
-use crate::sim::Outputs;
+use crate::sim::{grid, Outputs};
 use serde::{Deserialize, Serialize};
 
 /// Grid interval of the online metrics h [s]: the authoritative metric grid of §16.1 (the
@@ -225,7 +225,7 @@ impl OnlineMetrics {
     /// (a state restored without online metrics): the metrics then start at `t`.
     pub fn align(&mut self, t: f64) {
         if self.next_time() < t - GRID_TOL * GRID_DT {
-            self.k_next = (t / GRID_DT - GRID_TOL).ceil().max(0.0) as u64;
+            self.k_next = grid::first_after(t, GRID_DT, -grid::point_tol(t, GRID_DT));
         }
     }
 
@@ -343,6 +343,18 @@ impl OnlineMetrics {
         self.t_last = tk;
         self.n_samples += 1;
         self.k_next += 1;
+    }
+
+    /// Sets the comfort filter's state components with 0 < |z| < `below` to a zero of their
+    /// sign (the fixed-step path, [`crate::sim::FLUSH_BELOW`]): at rest the jerk is 0 and the
+    /// filter's state decays exponentially into the subnormal range, where every operation
+    /// takes a microcode assist (a 1 ms step at rest after a stop cost ~1.4x a moving one).
+    pub fn flush_tiny(&mut self, below: f64) {
+        for z in self.z.iter_mut().flatten() {
+            if z.abs() < below {
+                *z = 0.0f64.copysign(*z);
+            }
+        }
     }
 
     /// Grid samples taken.

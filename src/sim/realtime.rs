@@ -6,9 +6,18 @@
 //! (the dead zone of §4.2 is continuous), and the discrete switches (stick/slip §17.1, shaper
 //! conditions §15.8, driver reversals §18.2) are tested at every step's end, as a sampled
 //! controller would. Deterministic: the same inputs give the same bits.
+//!
+//! Work per step besides its 4 evaluations, the same moving or at rest: the stick/slip test
+//! (§17.1) evaluates the friction quantities once per pass for all stuck DOFs (at most
+//! 4·N_FRICTION passes, one unless a mode changes), the driver reversal test (§18.2) two
+//! command evaluations, the shaper test (§15.8) at most 8 passes, one output evaluation per
+//! grid sample inside the step (⌈h / 1e-5 s⌉ + 1 of the online metrics, §19, and those of
+//! `dt`), and the flush of the components below [`FLUSH_BELOW`] (O(dim)), which keeps the
+//! arithmetic at rest out of the subnormal range.
 
-use super::{SimError, Simulation};
+use super::{grid, SimError, Simulation};
 use crate::metrics::online::Sample;
+use crate::metrics::online::GRID_DT;
 use crate::model::modes;
 use crate::model::rhs::Segment;
 use crate::model::Outputs;
@@ -92,15 +101,37 @@ impl FixedStep {
     }
 }
 
-/// The first point k h of the step grid more than 1e-6 h after t: robust at any t (at t = 256 s
-/// and h = 1e-5 s the index t/h is 2.56e7, where an absolute index tolerance such as 1e-9 is
-/// below the rounding of t/h and a grid point could fall on or before t).
+/// The first point k h of the step grid more than 1e-6 h after t: robust at any t
+/// ([`grid::first_after`]; at t = 256 s and h = 1e-5 s the index t/h is 2.56e7, where an
+/// absolute index tolerance such as 1e-9 is below the rounding of t/h and a grid point could
+/// fall on or before t).
 fn next_grid_point(t: f64, h: f64) -> f64 {
-    let mut k = (t / h).floor();
-    while k * h <= t + 1e-6 * h {
-        k += 1.0;
+    grid::first_after(t, h, 1e-6 * h) as f64 * h
+}
+
+/// Magnitude below which a component of the state or of its derivative is set to zero after
+/// each fixed step (SI units of each: rad, rad/s, N·m, J, m, and their rates).
+///
+/// At rest the vibrations left by a stop decay exponentially; after a few seconds their
+/// components pass 1e-308 into the subnormal range, where every operation on them takes a
+/// microcode assist (~100 cycles on x86): a step at rest then cost ~5× a moving one (measured
+/// in the latency bench, driver mode, 20 s stop-and-go: 0.7 ms instead of 0.15 ms per 1 ms call
+/// with the subnormal components, 0.15 ms with them set to 0). Setting a component below
+/// 1e-100 to a zero of its sign is a perturbation 90 orders below the absolute tolerance of any
+/// state (≥ 1e-10) and below the rounding of every component of physical size, and it keeps
+/// products of up to three such components out of the subnormal range. It changes no result
+/// where no component has decayed below 1e-100 (every moving run: exact zeros are left as
+/// they are); at rest it changes components that were below 1e-100 to 0.
+pub const FLUSH_BELOW: f64 = 1e-100;
+
+/// Sets the components of `v` with 0 < |x| < [`FLUSH_BELOW`] to a zero of their sign.
+#[inline]
+fn flush_tiny(v: &mut [f64]) {
+    for x in v.iter_mut() {
+        if x.abs() < FLUSH_BELOW {
+            *x = 0.0f64.copysign(*x);
+        }
     }
-    k * h
 }
 
 impl Simulation {
@@ -128,14 +159,14 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let h = fx.h;
         let dim = self.model.layout.dim;
-        let mut k_next = dt.map(|d| (self.t / d + 1e-9).floor() as u64 + 1);
+        let mut k_next = dt.map(|d| grid::first_sample_after(self.t, d));
         let mut y1 = [0.0f64; 64];
         let mut f1 = [0.0f64; 64];
         let mut ys = [0.0f64; 64];
         // online metrics (§19): a grid sample at the current point not yet taken (t = 0)
         if let Some(om) = self.online.as_deref_mut() {
             om.align(self.t);
-            if om.next_time() <= self.t + 1e-12 * (1.0 + self.t) {
+            if om.next_time() <= self.t + grid::point_tol(self.t, GRID_DT) {
                 Self::online_push(om, &self.model, &self.run, self.t, &self.y);
             }
         }
@@ -253,6 +284,11 @@ impl Simulation {
             self.t = end;
             self.y.copy_from_slice(&y1[..dim]);
             fx.f.copy_from_slice(&f1[..dim]);
+            flush_tiny(&mut self.y);
+            flush_tiny(&mut fx.f);
+            if let Some(om) = self.online.as_deref_mut() {
+                om.flush_tiny(FLUSH_BELOW);
+            }
             // the derivative at the end belongs to this segment's branch: at a breakpoint or the
             // target (where the inputs may change) the next segment's formula may differ
             fx.f_valid = end < hard;
