@@ -91,7 +91,7 @@ pub const BEGIN: &str = "<!-- BEGIN STOP -->";
 pub const END: &str = "<!-- END STOP -->";
 
 /// The stop table (§21.3) on the compliant set: conventional step and TS-RBM cubic, with the
-/// fixed split and series blending, with and without the actuator dynamics; energies over the
+/// fixed split, series and shaping-aware blending, with and without the actuator dynamics; energies over the
 /// whole stop and the change of E_regen,stop against the conventional fixed-split run.
 pub fn table() -> Result<String, SimError> {
     let base = Params::compliant();
@@ -99,6 +99,7 @@ pub fn table() -> Result<String, SimError> {
     for (blend, bname) in [
         (Blending::Fixed, "fixed (Ec-BD)"),
         (Blending::Series, "series"),
+        (Blending::Shaped, "shaping-aware"),
     ] {
         for actuator in [false, true] {
             for (shaper, sname) in [

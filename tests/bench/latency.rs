@@ -12,6 +12,7 @@
 //!     cargo bench --bench latency              # everything (≈ 6 min on one core)
 //!     cargo bench --bench latency -- quick     # 20 s stop-and-go, 60 s of UDDS
 //!     cargo bench --bench latency -- quick only=UDDS   # only the rows whose label has "UDDS"
+//!     cargo bench --bench latency -- md=scripts/results/latency.md   # also the table as a file
 //!
 //! A timing, never a test: the numbers depend on the machine.
 
@@ -262,11 +263,57 @@ fn pedal_program(f: fn(f64) -> (f64, f64)) -> Box<dyn FnMut(f64, &CFmu)> {
     })
 }
 
-fn row(label: &str, name: &str, d: [f64; 6]) {
+/// Prints one row and keeps it as a Markdown table row in `md`.
+fn row(md: &mut Vec<String>, label: &str, name: &str, d: [f64; 6]) {
     println!(
         "{label:<52} {name:>18} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.3}",
         d[0], d[1], d[2], d[3], d[4], d[5]
     );
+    md.push(format!(
+        "| {label} | {name} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.3} |",
+        d[0], d[1], d[2], d[3], d[4], d[5]
+    ));
+}
+
+/// Writes the rows as a Markdown table headed by the command and the machine to `path`.
+fn write_md(path: &str, args: &[String], md: &[String]) {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let opts: Vec<&str> = args[1..]
+        .iter()
+        .map(String::as_str)
+        .filter(|a| !a.starts_with("md=") && !a.starts_with("--"))
+        .collect();
+    let mut text = format!(
+        "Command: `cargo bench --bench latency -- {}` (1 ms `fmi2DoStep` through the C \
+         functions, fastest of 3 passes per step, µs; x RT = simulated s per CPU s of the fastest \
+         pass; t_max = start of the slowest step). Machine: {cpu}, {cores} cores, load {load} at \
+         the end; a timing, machine-dependent.\n\n\
+         | scenario | integrator | p50 | p99 | p99.9 | max | x RT | t_max [s] |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        opts.join(" ")
+    );
+    for r in md {
+        text.push_str(r);
+        text.push('\n');
+    }
+    if let Err(e) = std::fs::write(path, text) {
+        eprintln!("cannot write {path}: {e}");
+        std::process::exit(1);
+    }
+    println!("wrote {path}");
 }
 
 fn main() {
@@ -282,6 +329,7 @@ fn main() {
     let cycle_ms = if quick { 60_000 } else { 200_000 };
     let integrators = [(0, "accurate"), (1, "realtime 10 µs"), (2, "vehicle")];
     let none = || -> Box<dyn FnMut(f64, &CFmu)> { Box::new(|_, _| {}) };
+    let mut md = Vec::new();
     println!(
         "==== 1 ms fmi2DoStep latency [µs], fastest of 3 passes per step; x RT = simulated s \
          per CPU s; t_max = start of the slowest step [s]"
@@ -304,7 +352,7 @@ fn main() {
                 &[(vr::DRIVELINE_COMPLIANCE, compliant)],
             );
             let n = if compliant { 700 } else { 1000 };
-            row(set, name, distribution(&f, n, 3, &none));
+            row(&mut md, set, name, distribution(&f, n, 3, &none));
         }
     }
     let span = format!("stop-and-go excerpt, driver mode, {} s", excerpt / 1000);
@@ -324,7 +372,7 @@ fn main() {
             &[(vr::DRIVER_INPUT, true)],
         );
         let program = || pedal_program(stop_and_go);
-        row(&label, name, distribution(&f, n, 3, &program));
+        row(&mut md, &label, name, distribution(&f, n, 3, &program));
     }
     let schedule = udds();
     for (set, compliant) in [("paper", false), ("compliant", true)] {
@@ -364,7 +412,10 @@ fn main() {
                     fmu.set(vr::BRAKE_PEDAL, b);
                 })
             };
-            row(&label, name, distribution(&f, n, 3, &program));
+            row(&mut md, &label, name, distribution(&f, n, 3, &program));
         }
+    }
+    if let Some(path) = args.iter().find_map(|a| a.strip_prefix("md=")) {
+        write_md(path, &args, &md);
     }
 }
