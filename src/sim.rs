@@ -306,6 +306,7 @@ impl Simulation {
             initial_step: None,
             max_steps_per_call: u64::MAX,
             locate_events: s.locate_events,
+            flush_below: realtime::FLUSH_BELOW,
         })
     }
 
@@ -575,6 +576,11 @@ impl Simulation {
                             model.vehicle.wheel_radius,
                         ));
                     }
+                }
+                // the comfort filter at rest decays towards the subnormal range, as the state
+                // does (the solver flushes that one, `flush_below`)
+                if let Some(om) = online.as_deref_mut() {
+                    om.flush_tiny(realtime::FLUSH_BELOW);
                 }
                 if nc > 0 {
                     let sig = model.shaper_signals(&run, dense.t_new(), t_branch, dense.y_new());

@@ -142,14 +142,19 @@ fn online_metrics_on_the_fixed_step_path() {
 
 /// At rest after a stop the decaying vibrations never reach the subnormal range (< 2.2e-308,
 /// where each operation takes a microcode assist and a step cost ~5x a moving one): the
-/// fixed-step path sets components below 1e-100 to zero (spec §20), of the state and of the
-/// online metrics' comfort filter, both fixed-step integrators, held on the brake after a
-/// launch until t = 40 s (the filter passes 1e-308 after about 30 s at rest).
+/// fixed-step path and the accurate integrator (DOP853's `flush_below`) set components below
+/// 1e-100 to zero (spec §20), of the state and of the online metrics' comfort filter, every
+/// integrator, held on the brake after a launch until t = 40 s (the filter passes 1e-308
+/// after about 30 s at rest).
 #[test]
 fn no_subnormal_state_at_rest() {
     use pgep::inputs::Ramp;
     use pgep::params::ShaperKind;
-    for integrator in [Integrator::Realtime, Integrator::Vehicle] {
+    for integrator in [
+        Integrator::Realtime,
+        Integrator::Vehicle,
+        Integrator::Accurate,
+    ] {
         let mut p = Params::reference();
         p.driver_input = true;
         p.initial_speed_kmh = 0.0;

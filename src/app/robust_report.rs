@@ -299,9 +299,60 @@ pub struct RobustFrontPoint {
     pub stop: StopMetrics,
 }
 
+/// A front member re-run at the final tolerance: every corner from t = 0 against the
+/// fixed-split conventional step, and the stop with the accurate integrator.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FrontRerun {
+    /// Decision values by key.
+    pub variables: BTreeMap<String, f64>,
+    /// The FMU parameter values that reproduce it from the FMU's defaults.
+    pub fmu_parameters: BTreeMap<String, serde_json::Value>,
+    /// The corners' re-runs, nominal first.
+    pub corners: Vec<CornerRun>,
+    /// Worst change over the corners of each metric [%].
+    pub worst: Changes,
+    /// The member's stop (accurate integrator at the final tolerance).
+    pub stop: StopMetrics,
+    /// The conventional fixed-split stop (same).
+    pub stop_reference: StopMetrics,
+    /// E_regen,stop change against it [%].
+    pub stop_change_pct: f64,
+}
+
+/// Re-runs the candidate `p` (decision values `x` of `vars`) at `rtol` at every corner and
+/// over the whole stop (the GA optimum's final re-run, for any point).
+pub fn rerun_point(
+    p: &Params,
+    vars: &[Var],
+    x: &[f64],
+    corners: &[Corner],
+    rtol: f64,
+) -> Result<FrontRerun, SimError> {
+    let runs = corner_runs(p, corners, rtol)?;
+    let st = accurate_stop(p, rtol)?;
+    let st_ref = accurate_stop(&fixed_conventional(p), rtol)?;
+    Ok(FrontRerun {
+        variables: vars
+            .iter()
+            .zip(x)
+            .map(|(v, &x)| (v.key.clone(), x))
+            .collect(),
+        fmu_parameters: fmu_parameters(p).0,
+        worst: worst_changes(&runs),
+        corners: runs,
+        stop_change_pct: 100.0 * (st.e_regen_stop_kj - st_ref.e_regen_stop_kj)
+            / st_ref.e_regen_stop_kj,
+        stop: st,
+        stop_reference: st_ref,
+    })
+}
+
 /// The report of the robust NSGA-II run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RobustParetoReport {
+    /// The command line that wrote it (empty in files written before it was recorded).
+    #[serde(default)]
+    pub command: Vec<String>,
     /// Shaper, blending, actuator.
     pub shaper: String,
     /// See `shaper`.
@@ -324,6 +375,10 @@ pub struct RobustParetoReport {
     pub wall_s: f64,
     /// See `evaluations`.
     pub cpu_s: f64,
+    /// The front's least-jerk member (first of `front`) re-run at the final tolerance (None
+    /// in files written before it was).
+    #[serde(default)]
+    pub jerk_end: Option<FrontRerun>,
 }
 
 /// NSGA-II over [worst jerk, worst a_rp, E_regen,stop lost, worst t_track].
@@ -378,7 +433,18 @@ pub fn pareto_robust<F: FnMut(usize, usize)>(
         });
     }
     front.sort_by(|a, b| a.jerk_ratio.total_cmp(&b.jerk_ratio));
+    let wall_s = start.elapsed().as_secs_f64();
+    let cpu_s = process_cpu_s() - cpu0;
+    let jerk_end = match front.first() {
+        Some(f) => {
+            let x: Vec<f64> = vars.iter().map(|v| f.variables[&v.key]).collect();
+            let p = prob.params_for(&x)?;
+            Some(rerun_point(&p, &vars, &x, &prob.corners, o.rtol_final)?)
+        }
+        None => None,
+    };
     Ok(RobustParetoReport {
+        command: Vec::new(),
         shaper: base.shaper.name().to_string(),
         blending: format!("{:?}", base.blending).to_lowercase(),
         brake_actuator: base.brake_actuator,
@@ -388,8 +454,9 @@ pub fn pareto_robust<F: FnMut(usize, usize)>(
         front,
         settings: s.clone(),
         evaluations: res.evaluations,
-        wall_s: start.elapsed().as_secs_f64(),
-        cpu_s: process_cpu_s() - cpu0,
+        wall_s,
+        cpu_s,
+        jerk_end,
     })
 }
 

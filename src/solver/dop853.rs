@@ -684,6 +684,11 @@ impl Dop853 {
     ) {
         let t_new = at.t_new;
         self.facold = err.max(1e-4);
+        if self.opts.flush_below > 0.0 {
+            let lim = self.opts.flush_below;
+            flush_tiny(&mut self.ynew, lim);
+            flush_tiny(&mut self.k[12], lim);
+        }
         y.copy_from_slice(&self.ynew);
         *t = t_new;
         {
@@ -845,6 +850,16 @@ impl Dop853 {
             h
         } else {
             1e-6f64.min(hmax)
+        }
+    }
+}
+
+/// Sets the components of `v` with 0 < |x| < `lim` to a zero of their sign.
+#[inline]
+fn flush_tiny(v: &mut [f64], lim: f64) {
+    for x in v.iter_mut() {
+        if x.abs() < lim {
+            *x = 0.0f64.copysign(*x);
         }
     }
 }

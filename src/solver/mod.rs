@@ -187,6 +187,10 @@ pub struct SolverOptions {
     pub max_steps_per_call: u64,
     /// Locate sign changes of [`OdeSystem::events`] and end steps exactly at the roots.
     pub locate_events: bool,
+    /// At every accepted step, components of the new state and its derivative with
+    /// 0 < |x| < `flush_below` become a zero of their sign (0 = off). Decaying vibrations at
+    /// rest otherwise reach the subnormal range, where every operation is slow.
+    pub flush_below: f64,
 }
 
 impl SolverOptions {
@@ -201,6 +205,7 @@ impl SolverOptions {
             initial_step: None,
             max_steps_per_call: 1_000_000_000,
             locate_events: false,
+            flush_below: 0.0,
         }
     }
 
@@ -235,6 +240,12 @@ impl SolverOptions {
             return bad(format!(
                 "min_step = {} must be finite, >= 0 and <= max_step = {}",
                 self.min_step, self.max_step
+            ));
+        }
+        if !(self.flush_below.is_finite() && (0.0..1e-30).contains(&self.flush_below)) {
+            return bad(format!(
+                "flush_below = {} must be finite, >= 0 and < 1e-30",
+                self.flush_below
             ));
         }
         if let Some(h0) = self.initial_step {

@@ -50,6 +50,7 @@ impl Oscillator {
             initial_step: None,
             max_steps_per_call: 10_000_000,
             locate_events: false,
+            flush_below: 0.0,
         }
     }
 }
@@ -140,6 +141,7 @@ impl DeadZone {
             initial_step: None,
             max_steps_per_call: 1_000_000,
             locate_events: events,
+            flush_below: 0.0,
         }
     }
 }

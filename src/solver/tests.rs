@@ -27,6 +27,7 @@ fn fixed_opts(dim: usize, h: f64) -> SolverOptions {
         initial_step: Some(h),
         max_steps_per_call: 10_000_000,
         locate_events: false,
+        flush_below: 0.0,
     }
 }
 
@@ -226,6 +227,7 @@ fn duffing_opts() -> SolverOptions {
         initial_step: None,
         max_steps_per_call: 100_000,
         locate_events: false,
+        flush_below: 0.0,
     }
 }
 

@@ -322,7 +322,49 @@ def render_robust(reports: list | None = None, fronts: list | None = None) -> st
                        f"{f['nominal_jerk_ratio']:.3f} | {f['nominal_arp_ratio']:.3f} | "
                        f"{f['e_stop_lost_kj']:.2f} | {f['t_track_s']:.3f} |")
         out.append("")
+        if rep.get("command"):
+            out += [f"Command: {cmd(rep['command'])}.", ""]
+        if rep.get("jerk_end"):
+            out += render_rerun(rep["jerk_end"])
     return "\n".join(out).rstrip() + "\n"
+
+
+# The paper's claim as the energy-budget issue states it: raw jerk and long-window a_rp against
+# the conventional step, E_regen over the stop against the conventional fixed-split stop [%].
+GOAL = {"jerk_raw_pct": -55.0, "arp_long_pct": -36.0, "stop_change_pct": -5.0}
+
+
+def render_rerun(j: dict) -> list:
+    """The front's least-jerk member re-run at the final tolerance, and whether it meets GOAL."""
+    vals = ", ".join(f"{k} {v:.6g}" for k, v in j["variables"].items())
+    rtol = fmt_rtol(j["corners"][0]["rtol"])
+    out = [f"The front's least-jerk member ({vals}) re-run from t = 0 at rtol {rtol} at every "
+           "corner against the conventional fixed-split step, and over the whole stop with the "
+           "accurate integrator:", "",
+           "| parameters | " + " | ".join(c for c, _ in ROBUST_COLS) + " | J |",
+           "|---|" + "---|" * (len(ROBUST_COLS) + 1)]
+    for r in j["corners"]:
+        cells = [fmt_pct(r["changes"][k]) for _, k in ROBUST_COLS]
+        out.append(f"| {corner_name(r['corner'])} | " + " | ".join(cells) + f" | {r['objective']:.2f} |")
+    w = j["worst"]
+    out.append("| worst corner | " + " | ".join(fmt_pct(w[k]) for _, k in ROBUST_COLS) + " |  |")
+    st, sr = j["stop"], j["stop_reference"]
+    got = {"jerk_raw_pct": w["jerk_raw_pct"], "arp_long_pct": w["arp_long_pct"],
+           "stop_change_pct": j["stop_change_pct"]}
+    names = {"jerk_raw_pct": "raw jerk", "arp_long_pct": "long-window a_rp",
+             "stop_change_pct": "E_regen over the stop"}
+    p1 = lambda x: f"{x:+.1f} %".replace("-", "−")  # noqa: E731 (one decimal: the goal's edge)
+    missed = [f"{names[k]} {p1(got[k])} (goal ≤ {p1(GOAL[k])})" for k in GOAL if got[k] > GOAL[k]]
+    verdict = ("It meets the paper's claim under the energy budget at every corner: raw jerk "
+               f"{p1(got['jerk_raw_pct'])} (goal ≤ {p1(GOAL['jerk_raw_pct'])}), long-window a_rp "
+               f"{p1(got['arp_long_pct'])} (≤ {p1(GOAL['arp_long_pct'])}), E_regen over the stop "
+               f"{p1(got['stop_change_pct'])} (≥ {p1(GOAL['stop_change_pct'])})." if not missed else
+               "It misses the paper's claim under the energy budget in the worst corner: "
+               + "; ".join(missed) + ".")
+    out += ["", f"Over the whole stop: E_regen {st['e_regen_stop_kj']:.2f} kJ against "
+            f"{sr['e_regen_stop_kj']:.2f} kJ ({fmt_pct(j['stop_change_pct'])}), stopping distance "
+            f"{st['distance_m']:.2f} m against {sr['distance_m']:.2f} m. {verdict}", ""]
+    return out
 
 
 def default_pgep() -> Path:

@@ -268,10 +268,13 @@ fn run_robust(
             ..Default::default()
         };
         let mut bar = Progress::new(a.gens + 1, "NSGA-II");
-        let rep = robust_report::pareto_robust(params, space, &s, &o, |g, n| {
+        let mut rep = robust_report::pareto_robust(params, space, &s, &o, |g, n| {
             bar.set(g + 1, &format!("{n} evaluations"))
         })?;
         bar.finish();
+        rep.command = std::iter::once("pgep".to_string())
+            .chain(std::env::args().skip(1))
+            .collect();
         write_file(out, &serde_json::to_string_pretty(&rep)?)?;
         println!(
             "NSGA-II: {} evaluations in {:.1} s wall, {:.1} s CPU ({:.2} evaluations/s); front of {} points -> {}",
