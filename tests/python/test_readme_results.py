@@ -152,6 +152,36 @@ def test_published_robust_optimum_reruns_to_its_metrics(name, release_cli, tmp_p
         assert rep["stop"]["e_regen_stop_kj"] >= frac * rep["stop_reference"]["e_regen_stop_kj"]
 
 
+@pytest.mark.parametrize("name", [p.name for p, rep in R.pareto_reports() if rep.get("jerk_end")])
+def test_published_front_member_reruns_to_its_metrics(name, release_cli, tmp_path):
+    """The robust Pareto front's least-jerk member (pareto_robust_*.json, `jerk_end`) re-runs
+    from its FMU parameters to its file at the nominal corner and over the stop, and README's
+    verdict on it is the one the file gives."""
+    rep = json.loads((R.RESULTS / name).read_text())
+    j = rep["jerk_end"]
+    assert rep["command"][:2] == ["pgep", "optimize"] and "--pareto" in rep["command"]
+    sets = ["--compliant"] if "--compliant" in rep["command"] else []
+    for k, v in j["fmu_parameters"].items():
+        sets += ["--set", f"{k}={_set_value(v)}"]
+    nominal = j["corners"][0]
+    assert nominal["corner"] == {"backlash": 1.0, "stiffness": 1.0}
+    args = ["simulate", *sets, "--rtol", repr(nominal["rtol"])]
+    _close(_simulate(release_cli, args, tmp_path), nominal["metrics"], f"{name} jerk_end")
+    sj = tmp_path / "stop.json"
+    stop = ["stop", *sets, "--set", f"solver_rtol={nominal['rtol']!r}", "--set",
+            "integrator=accurate", "--json", str(sj)]
+    r = subprocess.run([str(release_cli), *stop], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(sj.read_text())
+    for k in ("e_regen_stop_kj", "distance_m"):
+        assert math.isclose(got[k], j["stop"][k], rel_tol=RTOL, abs_tol=ATOL), (k, got[k], j["stop"][k])
+    text = "\n".join(R.render_rerun(j))
+    assert ("It meets" in text) == all(
+        (j["worst"]["jerk_raw_pct"] <= R.GOAL["jerk_raw_pct"],
+         j["worst"]["arp_long_pct"] <= R.GOAL["arp_long_pct"],
+         j["stop_change_pct"] >= R.GOAL["stop_change_pct"]))
+
+
 def test_robust_block_renders_from_the_files():
     """README's ROBUST block is rendered from robust_*.json / pareto_robust_*.json (a changed
     number in a file changes the block)."""

@@ -354,7 +354,10 @@ def render_rerun(j: dict) -> list:
     names = {"jerk_raw_pct": "raw jerk", "arp_long_pct": "long-window a_rp",
              "stop_change_pct": "E_regen over the stop"}
     p1 = lambda x: f"{x:+.1f} %".replace("-", "−")  # noqa: E731 (one decimal: the goal's edge)
-    missed = [f"{names[k]} {p1(got[k])} (goal ≤ {p1(GOAL[k])})" for k in GOAL if got[k] > GOAL[k]]
+    # raw jerk and a_rp must fall to the goal or below; E_regen over the stop may fall only to it
+    floor = {"stop_change_pct"}
+    missed = [f"{names[k]} {p1(got[k])} (goal {'≥' if k in floor else '≤'} {p1(GOAL[k])})"
+              for k in GOAL if (got[k] < GOAL[k] if k in floor else got[k] > GOAL[k])]
     verdict = ("It meets the paper's claim under the energy budget at every corner: raw jerk "
                f"{p1(got['jerk_raw_pct'])} (goal ≤ {p1(GOAL['jerk_raw_pct'])}), long-window a_rp "
                f"{p1(got['arp_long_pct'])} (≤ {p1(GOAL['arp_long_pct'])}), E_regen over the stop "
