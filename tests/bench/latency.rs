@@ -294,12 +294,12 @@ fn write_md(path: &str, args: &[String], md: &[String]) {
     let opts: Vec<&str> = args[1..]
         .iter()
         .map(String::as_str)
-        .filter(|a| !a.starts_with("md=") && !a.starts_with("--"))
+        .filter(|a| !a.starts_with("--"))
         .collect();
     let mut text = format!(
         "Command: `cargo bench --bench latency -- {}` (1 ms `fmi2DoStep` through the C \
          functions, fastest of 3 passes per step, µs; x RT = simulated s per CPU s of the fastest \
-         pass; t_max = start of the slowest step). Machine: {cpu}, {cores} cores, load {load} at \
+         pass; t_max = start of the slowest step). Machine: {cpu}, {cores} core(s) available to the process, load {load} at \
          the end; a timing, machine-dependent.\n\n\
          | scenario | integrator | p50 | p99 | p99.9 | max | x RT | t_max [s] |\n\
          |---|---|---|---|---|---|---|---|\n",
