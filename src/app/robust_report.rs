@@ -197,6 +197,28 @@ pub fn worst_changes(runs: &[CornerRun]) -> Changes {
     }
 }
 
+/// The search's problem: `vars` of `base` screened at the options' tolerance at every corner,
+/// with the stop's energy floor and the drive-time constraint.
+fn robust_problem(
+    base: &Params,
+    vars: &[Var],
+    o: &RobustOptions,
+    objectives: Objectives,
+) -> Result<RobustProblem, SimError> {
+    let mut prob = RobustProblem::new(
+        base,
+        vars.to_vec(),
+        o.rtol_screen,
+        objectives,
+        o.corners(),
+        o.stop_energy_frac,
+    )?;
+    for p in &mut prob.problems {
+        p.max_drive_after_t0 = o.max_drive_after_t0;
+    }
+    Ok(prob)
+}
+
 /// GA over `vars` of the shaper and blending set in `base` (worst-case J over the corners,
 /// the stop's energy floor), then the final re-runs.
 pub fn optimize_robust<F: FnMut(&GenerationRecord)>(
@@ -208,17 +230,7 @@ pub fn optimize_robust<F: FnMut(&GenerationRecord)>(
 ) -> Result<RobustReport, SimError> {
     let start = std::time::Instant::now();
     let cpu0 = process_cpu_s();
-    let mut prob = RobustProblem::new(
-        base,
-        vars.clone(),
-        o.rtol_screen,
-        Objectives::Weighted,
-        o.corners(),
-        o.stop_energy_frac,
-    )?;
-    for p in &mut prob.problems {
-        p.max_drive_after_t0 = o.max_drive_after_t0;
-    }
+    let prob = robust_problem(base, &vars, o, Objectives::Weighted)?;
     let res = ga::minimize(&prob, ga_settings, &o.initial, progress);
     let wall = start.elapsed().as_secs_f64();
     let cpu = process_cpu_s() - cpu0;
@@ -391,17 +403,7 @@ pub fn pareto_robust<F: FnMut(usize, usize)>(
 ) -> Result<RobustParetoReport, SimError> {
     let start = std::time::Instant::now();
     let cpu0 = process_cpu_s();
-    let mut prob = RobustProblem::new(
-        base,
-        vars.clone(),
-        o.rtol_screen,
-        Objectives::Pareto,
-        o.corners(),
-        o.stop_energy_frac,
-    )?;
-    for p in &mut prob.problems {
-        p.max_drive_after_t0 = o.max_drive_after_t0;
-    }
+    let prob = robust_problem(base, &vars, o, Objectives::Pareto)?;
     let res = nsga2::minimize(&prob, s, progress);
     let mut front = Vec::new();
     for &i in &res.front {

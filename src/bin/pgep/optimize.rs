@@ -180,21 +180,12 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
             bar.set(g + 1, &format!("{n} evaluations"))
         })?;
         bar.finish();
-        write_file(out, &serde_json::to_string_pretty(&rep)?)?;
-        println!(
-            "NSGA-II: {} evaluations in {:.1} s ({:.2} evaluations/s); front of {} points -> {}",
-            rep.evaluations,
-            rep.wall_s,
-            rep.evaluations as f64 / rep.wall_s,
-            rep.front.len(),
-            out.display()
+        return front_out(
+            &a,
+            &serde_json::to_string_pretty(&rep)?,
+            rep.front_table(),
+            (rep.evaluations, rep.wall_s, f64::NAN),
         );
-        let csv = rep.front_table().csv();
-        print!("{csv}");
-        if let Some(path) = &a.front_csv {
-            write_file(path, &csv)?;
-        }
-        return Ok(());
     }
     let o = OptimizeOptions {
         ga: GaSettings {
@@ -275,22 +266,12 @@ fn run_robust(
         rep.command = std::iter::once("pgep".to_string())
             .chain(std::env::args().skip(1))
             .collect();
-        write_file(out, &serde_json::to_string_pretty(&rep)?)?;
-        println!(
-            "NSGA-II: {} evaluations in {:.1} s wall, {:.1} s CPU ({:.2} evaluations/s); front of {} points -> {}",
-            rep.evaluations,
-            rep.wall_s,
-            rep.cpu_s,
-            rep.evaluations as f64 / rep.wall_s,
-            rep.front.len(),
-            out.display()
+        return front_out(
+            a,
+            &serde_json::to_string_pretty(&rep)?,
+            rep.front_table(),
+            (rep.evaluations, rep.wall_s, rep.cpu_s),
         );
-        let csv = rep.front_table().csv();
-        print!("{csv}");
-        if let Some(path) = &a.front_csv {
-            write_file(path, &csv)?;
-        }
-        return Ok(());
     }
     let ga = GaSettings {
         population: a.pop,
@@ -340,6 +321,35 @@ fn time_one_evaluation(params: &Params, rtol: f64) -> Result<f64, AppError> {
         .map_err(|e| AppError::Usage(format!("cannot build the model: {e}")))?;
     let _ = sim.run_sampled(t_end, 1e-5);
     Ok(start.elapsed().as_secs_f64())
+}
+
+/// Writes an NSGA-II report (`json`) to `--out`, prints its summary line and its front, and
+/// writes the front to `--front-csv` if given; `run` = (evaluations, wall s, CPU s or NaN).
+fn front_out(
+    a: &OptimizeArgs,
+    json: &str,
+    front: pgep::app::table::Table,
+    run: (usize, f64, f64),
+) -> Result<(), AppError> {
+    let (evaluations, wall, cpu) = run;
+    write_file(&a.out, json)?;
+    let cpu = if cpu.is_nan() {
+        String::new()
+    } else {
+        format!(" wall, {cpu:.1} s CPU")
+    };
+    println!(
+        "NSGA-II: {evaluations} evaluations in {wall:.1} s{cpu} ({:.2} evaluations/s); front of {} points -> {}",
+        evaluations as f64 / wall,
+        front.len(),
+        a.out.display()
+    );
+    let csv = front.csv();
+    print!("{csv}");
+    if let Some(path) = &a.front_csv {
+        write_file(path, &csv)?;
+    }
+    Ok(())
 }
 
 /// The robust search's options from the command line, with the initial points `initial`.
