@@ -12,7 +12,8 @@ Runs (all 0 ... 0.6 s, Ec-BD unless stated):
      Conventional-RBM, the TS-RBM reference cubic (Δt 0.09 s) and the published GA optima
      (scripts/results/ga_compliant_*.json: cubic, input-shaped, two-stage with hydraulic fill)
      -> the shaper table with E_regen and J (stdout, out/comparison.md, comparison_compliant.csv),
-        fig_compliant_shapers.png; then a three-sentence verdict computed from both sets and
+        fig_compliant_shapers.png; then a verdict computed from both sets (three sentences,
+        and a fourth from the published stop-budget front, STOP_FRONT) and
         fig_summary_ours_vs_paper.png (ours beside [W21]'s numbers);
   3. distributions 1/2/3 with Conventional-RBM -> figure 13-17 (speed, jerk, a_rp, torques);
   4. backlash sweep backlash_sun = backlash_ring in {0.5, 1, 1.5, 2} x the nominal half
@@ -48,6 +49,8 @@ SHAPERS = {"conventional": {"shaper": 0},
 # the GA optimum of the TS-RBM cubic on this (paper) parameter set, found by
 # `pgep optimize --shaper tsrbm` (spec §8 objective, fixed windows); the FMU takes it by name
 GA_RESULT = RESULTS_DIR / "ga_paper_tsrbm.json"
+#: the robust shaper x blending front under the stop's energy budget (spec §21.4)
+STOP_FRONT = RESULTS_DIR / "pareto_robust_compliant_input_shaped.json"
 #: the compliant set's cases: the two shapers of Table 3 on the compliant driveline, then the
 #: published GA optima (README's compliant-set table), by their result files
 COMPLIANT_SHAPERS = {
@@ -185,7 +188,11 @@ def main(argv=None) -> int:
     for n in c_notes:
         print("  * " + n)
     lines = report.verdict(mets, c_mets, NAMES)
-    print("\nVerdict (computed from the tables above):")
+    if STOP_FRONT.is_file():
+        front = json.loads(STOP_FRONT.read_text())
+        if front.get("jerk_end"):
+            lines.append(report.stop_budget_verdict(front, f"scripts/results/{STOP_FRONT.name}"))
+    print("\nVerdict (computed from the tables above and the published stop-budget front):")
     for n in lines:
         print("  " + n)
 

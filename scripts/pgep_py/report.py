@@ -223,3 +223,29 @@ def verdict(paper: dict[str, dict], compliant: dict[str, dict], names: dict[str,
               f"{c(compliant, bk, 'arp_rms_long'):+.0f} % a_rp, "
               f"{c(compliant, bk, 'E_regen_kJ'):+.0f} % E_regen).")
     return [s1, s2, s3]
+
+
+#: The paper's claim as the energy-budget issue states it, worst corner, [%]: raw jerk and
+#: long-window a_rp against the conventional step, E_regen over the stop against the
+#: conventional fixed-split stop (a floor).
+STOP_BUDGET_GOAL = {"jerk_raw_pct": -55.0, "arp_long_pct": -36.0, "stop_change_pct": -5.0}
+
+
+def stop_budget_verdict(front: dict, source: str) -> str:
+    """One sentence from a robust Pareto report (``pareto_robust_*.json``): its least-jerk
+    member, re-run at the final tolerance (``jerk_end``), against the paper's claim under the
+    energy budget over the whole stop (raw jerk <= -55 %, long-window a_rp <= -36 %, E_regen
+    over the stop >= -5 % against the conventional fixed-split step, worst corner)."""
+    j = front["jerk_end"]
+    w = j["worst"]
+    jerk, arp, e = w["jerk_raw_pct"], w["arp_long_pct"], j["stop_change_pct"]
+    g = STOP_BUDGET_GOAL
+    meets = jerk <= g["jerk_raw_pct"] and arp <= g["arp_long_pct"] and e >= g["stop_change_pct"]
+    vals = ", ".join(f"{k} {v:.4g}" for k, v in sorted(j["variables"].items()))
+    return (f"Over the whole stop, with the shaping-aware blending (blending = "
+            f"{front['blending']}) and the brake actuator {'on' if front['brake_actuator'] else 'off'}, "
+            f"the {front['shaper']} shaper ({vals}) gives {jerk:+.1f} % raw jerk and {arp:+.1f} % "
+            f"long-window a_rp in the worst backlash/mesh-stiffness corner for {e:+.1f} % E_regen "
+            f"over the stop ({source}, re-run at rtol {j['corners'][0]['rtol']:.0e}): it "
+            f"{'meets' if meets else 'does not meet'} the paper's claim ({g['jerk_raw_pct']:+.0f} % jerk, "
+            f"{g['arp_long_pct']:+.0f} % a_rp) under a {-g['stop_change_pct']:.0f} % energy budget.")

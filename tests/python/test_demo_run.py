@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from pgep_py import demo
+from pgep_py import demo, report
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,12 @@ def test_results_json_holds_both_sets_and_the_verdict(demo_out):
     c = r["compliant"]
     assert list(c["cases"]) == ["conventional", "tsrbm", *demo.COMPLIANT_GA]
     assert c["stop_time_s"] == pytest.approx(0.7) and c["rattle_sensitive"] == []
-    assert len(r["verdict"]) == 3
+    # three sentences from the tables, a fourth from the published stop-budget front
+    assert len(r["verdict"]) == 3 + demo.STOP_FRONT.is_file()
+    if demo.STOP_FRONT.is_file():
+        front = json.loads(demo.STOP_FRONT.read_text())
+        assert r["verdict"][3] == report.stop_budget_verdict(
+            front, f"scripts/results/{demo.STOP_FRONT.name}")
     best = min((k for k in c["cases"] if k != "conventional"), key=lambda k: c["cases"][k]["J"])
     assert f"the best shaper by J, {demo.NAMES[best]}" in r["verdict"][1]
     # the filtered jerk and the energy are converged metrics: the FMU (1e-8, 1e-4 s grid) gives

@@ -37,6 +37,7 @@ import tomllib
 from pathlib import Path
 
 from ..paths import REPO
+from ..report import STOP_BUDGET_GOAL
 from . import readme_block
 
 RESULTS = REPO / "scripts" / "results"
@@ -228,7 +229,7 @@ def render(sc: dict | None = None, reports: list | None = None) -> str:
     out = [f"All changes: {SIGN}, against Conventional on the same parameter set, windows and "
            f"tolerance. † = {RATTLE_NOTE}: on the paper set the gear rattle after the first "
            "backlash impact is reproducible between implementations only statistically "
-           "(`tests/data/README.md`); the compliant set's metrics agree to 2 %.", ""]
+           "(`tests/data/README.md`); the compliant set's converged metrics agree to 0.5 % (the tests accept 2 %).", ""]
     out += render_standard(sc)
     out += render_shapers(sc, "paper", reports)
     out += render_shapers(sc, "compliant", reports)
@@ -329,9 +330,8 @@ def render_robust(reports: list | None = None, fronts: list | None = None) -> st
     return "\n".join(out).rstrip() + "\n"
 
 
-# The paper's claim as the energy-budget issue states it: raw jerk and long-window a_rp against
-# the conventional step, E_regen over the stop against the conventional fixed-split stop [%].
-GOAL = {"jerk_raw_pct": -55.0, "arp_long_pct": -36.0, "stop_change_pct": -5.0}
+# The paper's claim under the energy budget (one definition, in report.py).
+GOAL = STOP_BUDGET_GOAL
 
 
 def render_rerun(j: dict) -> list:
