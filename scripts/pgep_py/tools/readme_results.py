@@ -257,6 +257,18 @@ def corner_name(c: dict) -> str:
     return f"backlash ×{c['backlash']:g}, mesh stiffness ×{c['stiffness']:g}"
 
 
+def corner_table(corners: list, worst: dict) -> list:
+    """Markdown rows of re-runs at the corners (changes vs the conventional fixed-split step,
+    J) and the worst corner of each column."""
+    out = ["| parameters | " + " | ".join(c for c, _ in ROBUST_COLS) + " | J |",
+           "|---|" + "---|" * (len(ROBUST_COLS) + 1)]
+    for r in corners:
+        cells = [fmt_pct(r["changes"][k]) for _, k in ROBUST_COLS]
+        out.append(f"| {corner_name(r['corner'])} | " + " | ".join(cells) + f" | {r['objective']:.2f} |")
+    out.append("| worst corner | " + " | ".join(fmt_pct(worst[k]) for _, k in ROBUST_COLS) + " |  |")
+    return out
+
+
 def render_robust(reports: list | None = None, fronts: list | None = None) -> str:
     reports = reports if reports is not None else robust_reports()
     fronts = fronts if fronts is not None else pareto_reports()
@@ -279,14 +291,7 @@ def render_robust(reports: list | None = None, fronts: list | None = None) -> st
                 f"{rep['evals_per_s']:.2f} evaluations/s on {ga['jobs']} threads of a loaded 2-core "
                 f"machine). Each row: the optimum re-run from t = 0 at rtol "
                 f"{fmt_rtol(rep['corners'][0]['rtol'])} against the conventional step with the fixed "
-                "split on the same parameters.", "",
-                "| parameters | " + " | ".join(c for c, _ in ROBUST_COLS) + " | J |",
-                "|---|" + "---|" * (len(ROBUST_COLS) + 1)]
-        for r in rep["corners"]:
-            cells = [fmt_pct(r["changes"][k]) for _, k in ROBUST_COLS]
-            out.append(f"| {corner_name(r['corner'])} | " + " | ".join(cells) + f" | {r['objective']:.2f} |")
-        w = rep["worst"]
-        out.append("| worst corner | " + " | ".join(fmt_pct(w[k]) for _, k in ROBUST_COLS) + " |  |")
+                "split on the same parameters.", ""] + corner_table(rep["corners"], rep["worst"])
         st, sr = rep["stop"], rep["stop_reference"]
         out += ["", f"Over the whole stop (80 km/h to rest, accurate integrator at rtol "
                 f"{fmt_rtol(rep['corners'][0]['rtol'])}): E_regen {st['e_regen_stop_kj']:.2f} kJ against "
@@ -340,14 +345,8 @@ def render_rerun(j: dict) -> list:
     rtol = fmt_rtol(j["corners"][0]["rtol"])
     out = [f"The front's least-jerk member ({vals}) re-run from t = 0 at rtol {rtol} at every "
            "corner against the conventional fixed-split step, and over the whole stop with the "
-           "accurate integrator:", "",
-           "| parameters | " + " | ".join(c for c, _ in ROBUST_COLS) + " | J |",
-           "|---|" + "---|" * (len(ROBUST_COLS) + 1)]
-    for r in j["corners"]:
-        cells = [fmt_pct(r["changes"][k]) for _, k in ROBUST_COLS]
-        out.append(f"| {corner_name(r['corner'])} | " + " | ".join(cells) + f" | {r['objective']:.2f} |")
+           "accurate integrator:", ""] + corner_table(j["corners"], j["worst"])
     w = j["worst"]
-    out.append("| worst corner | " + " | ".join(fmt_pct(w[k]) for _, k in ROBUST_COLS) + " |  |")
     st, sr = j["stop"], j["stop_reference"]
     got = {"jerk_raw_pct": w["jerk_raw_pct"], "arp_long_pct": w["arp_long_pct"],
            "stop_change_pct": j["stop_change_pct"]}
