@@ -210,9 +210,7 @@ pub fn run(a: OptimizeArgs) -> Result<(), AppError> {
     })?;
     bar.finish();
     // the command that wrote the report, so a results file says how to reproduce it
-    rep.command = std::iter::once("pgep".to_string())
-        .chain(std::env::args().skip(1))
-        .collect();
+    rep.command = command_line();
     write_file(out, &serde_json::to_string_pretty(&rep)?)?;
     println!(
         "GA ({} x {}): {} evaluations ({} distinct candidates simulated) in {:.1} s wall ({:.2} evaluations/s, {jobs} threads) -> {}",
@@ -263,9 +261,7 @@ fn run_robust(
             bar.set(g + 1, &format!("{n} evaluations"))
         })?;
         bar.finish();
-        rep.command = std::iter::once("pgep".to_string())
-            .chain(std::env::args().skip(1))
-            .collect();
+        rep.command = command_line();
         return front_out(
             a,
             &serde_json::to_string_pretty(&rep)?,
@@ -288,9 +284,7 @@ fn run_robust(
         )
     })?;
     bar.finish();
-    rep.command = std::iter::once("pgep".to_string())
-        .chain(std::env::args().skip(1))
-        .collect();
+    rep.command = command_line();
     write_file(out, &serde_json::to_string_pretty(&rep)?)?;
     println!(
         "GA ({} x {}): {} evaluations in {:.1} s wall, {:.1} s CPU ({:.2} evaluations/s, {jobs} threads) -> {}",
@@ -350,6 +344,14 @@ fn front_out(
         write_file(path, &csv)?;
     }
     Ok(())
+}
+
+/// The command line that wrote a report ("pgep" and the arguments), so a results file says how
+/// to reproduce it.
+fn command_line() -> Vec<String> {
+    std::iter::once("pgep".to_string())
+        .chain(std::env::args().skip(1))
+        .collect()
 }
 
 /// The robust search's options from the command line, with the initial points `initial`.
