@@ -657,7 +657,7 @@ impl Simulation {
             self.driver_transitions(true, watch_flag == Some(WATCH_REVERSAL));
             self.shaper_transitions();
             // a sample exactly at the segment end (breakpoint or t_end): right-continuous value
-            self.sample_at_point(dt, &mut k_next, &mut sink);
+            self.sample_at_point(dt, &mut k_next, None, &mut sink);
         }
         Ok(())
     }

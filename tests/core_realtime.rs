@@ -140,6 +140,58 @@ fn online_metrics_on_the_fixed_step_path() {
     );
 }
 
+/// The vehicle setting's online metrics (§19.1: its step is about 3 grid intervals, and the
+/// grid samples inside a step are interpolated from the step's ends, the jerk as the
+/// derivative of the acceleration's cubic Hermite interpolant) keep the vehicle-level metrics
+/// within 2 % of the accurate integrator's online metrics, the setting's bound (§20): the
+/// 10 Hz comfort peak, the energies and the first lash crossing, on both sets, conventional
+/// and TS-RBM, through 1 ms calls. (A linear interpolation of the jerk between the step ends
+/// puts the paper set's conventional comfort peak 4.3 % high: the impacts' µs-scale jerk
+/// spikes.)
+#[test]
+fn vehicle_online_metrics_keep_the_vehicle_level_metrics() {
+    use pgep::params::ShaperKind;
+    for (set, base) in [
+        ("paper", Params::reference()),
+        ("compliant", Params::compliant()),
+    ] {
+        for shaper in [ShaperKind::Conventional, ShaperKind::Tsrbm] {
+            let metrics = |integrator: Integrator| {
+                let mut p = base.clone();
+                p.shaper = shaper;
+                let mut s = rt(p.clone(), integrator, 1e-5);
+                let mut k = 0;
+                while s.time() < p.sim_end_s - 1e-12 {
+                    k += 1;
+                    s.advance_to(k as f64 * 1e-3).unwrap();
+                }
+                let om = s.online_metrics().unwrap();
+                [
+                    om.jerk_comfort_peak(),
+                    om.e_regen_total(),
+                    om.e_drive_total(),
+                    om.e_friction_total(),
+                    om.lash_crossing_last_time(),
+                ]
+            };
+            let (acc, veh) = (metrics(Integrator::Accurate), metrics(Integrator::Vehicle));
+            let names = [
+                "comfort peak",
+                "E_regen",
+                "E_drive",
+                "E_friction",
+                "lash crossing",
+            ];
+            for ((name, a), v) in names.iter().zip(acc).zip(veh) {
+                assert!(
+                    (v - a).abs() <= 0.02 * a.abs(),
+                    "{set} {shaper:?} {name}: vehicle {v} against accurate {a}"
+                );
+            }
+        }
+    }
+}
+
 /// At rest after a stop the decaying vibrations never reach the subnormal range (< 2.2e-308,
 /// where each operation takes a microcode assist and a step cost ~5x a moving one): the
 /// fixed-step path and the accurate integrator (DOP853's `flush_below`) set components below

@@ -22,6 +22,8 @@ const GRID_TOL: f64 = 1e-6;
 /// What the accumulator reads of one grid sample (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
+    /// Vehicle acceleration a [m/s²] (§8; its derivative is `jerk`).
+    pub acc: f64,
     /// Analytic jerk [m/s³] (§8, §15.4).
     pub jerk: f64,
     /// Planet-mean ring–planet LOA acceleration a_rp [m/s²] (§8).
@@ -49,6 +51,7 @@ impl Sample {
         let dmin = d.iter().copied().fold(f64::INFINITY, f64::min);
         let b = &o.braking;
         Sample {
+            acc: o.a,
             jerk: o.jerk,
             a_rp: o.a_rp,
             p_motor: o.t_m * o.w_sun,
@@ -56,6 +59,31 @@ impl Sample {
             coast_margin: dmax + half_backlash_sun,
             drive_margin: dmin - half_backlash_sun,
             t_cmd: o.t_cmd,
+        }
+    }
+
+    /// The sample at fraction `theta` ∈ [0, 1] of a step of length `h` [s] from the sample
+    /// `a` at its start to `b` at its end (the grid samples inside a fixed step longer than the
+    /// grid, the `vehicle` integrator, spec §19.1): the jerk is the derivative of the cubic
+    /// Hermite interpolant of the acceleration (values `acc` and slopes `jerk` at both ends), so
+    /// that it integrates to the step's change of acceleration, which is what the comfort
+    /// filter sees of an impact's µs-scale jerk spike; every other field is interpolated
+    /// linearly.
+    pub fn interpolate(a: &Sample, b: &Sample, theta: f64, h: f64) -> Self {
+        let l = |x: f64, y: f64| x + theta * (y - x);
+        let t2 = theta * theta;
+        let jerk = 6.0 * (t2 - theta) * (a.acc - b.acc) / h
+            + a.jerk * (3.0 * t2 - 4.0 * theta + 1.0)
+            + b.jerk * (3.0 * t2 - 2.0 * theta);
+        Sample {
+            acc: l(a.acc, b.acc),
+            jerk,
+            a_rp: l(a.a_rp, b.a_rp),
+            p_motor: l(a.p_motor, b.p_motor),
+            p_friction: l(a.p_friction, b.p_friction),
+            coast_margin: l(a.coast_margin, b.coast_margin),
+            drive_margin: l(a.drive_margin, b.drive_margin),
+            t_cmd: l(a.t_cmd, b.t_cmd),
         }
     }
 
@@ -297,7 +325,12 @@ impl OnlineMetrics {
             self.ring.push(s.a_rp);
         } else {
             self.ring[self.ring_head] = s.a_rp;
-            self.ring_head = (self.ring_head + 1) % self.ring_cap;
+            // the next slot, wrapped (no integer division on the per-sample path)
+            self.ring_head = if self.ring_head + 1 == self.ring_cap {
+                0
+            } else {
+                self.ring_head + 1
+            };
         }
         // lash crossings: full contact on one flank, then on the other
         let flank = s.flank();
@@ -455,6 +488,39 @@ mod tests {
             drive_margin: 1.0,
             coast_margin: 3.0,
             ..Sample::default()
+        }
+    }
+
+    /// The interpolated sample of a fixed step (§19.1): at the ends it is the end samples; the
+    /// jerk is exact for a cubic acceleration a(t) (the derivative of its Hermite
+    /// interpolant), so it integrates to the step's change of acceleration; the other fields
+    /// are linear.
+    #[test]
+    fn interpolated_sample_is_exact_for_a_cubic_acceleration() {
+        let h = 3.16e-5;
+        let acc = |t: f64| 2.0 - 3e4 * t + 4e8 * t * t - 7e12 * t * t * t;
+        let jerk = |t: f64| -3e4 + 8e8 * t - 21e12 * t * t;
+        let at = |t: f64| Sample {
+            acc: acc(t),
+            jerk: jerk(t),
+            a_rp: 10.0 + 1e5 * t,
+            ..Sample::default()
+        };
+        let (a, b) = (at(0.0), at(h));
+        assert_eq!(Sample::interpolate(&a, &b, 0.0, h), a);
+        let end = Sample::interpolate(&a, &b, 1.0, h);
+        assert!((end.jerk - b.jerk).abs() <= 1e-12 * b.jerk.abs());
+        for i in 1..10 {
+            let theta = i as f64 / 10.0;
+            let s = Sample::interpolate(&a, &b, theta, h);
+            let want = jerk(theta * h);
+            assert!(
+                (s.jerk - want).abs() <= 1e-9 * 3e4,
+                "{theta}: {} {want}",
+                s.jerk
+            );
+            assert!((s.a_rp - at(theta * h).a_rp).abs() <= 1e-12);
+            assert!((s.acc - (a.acc + theta * (b.acc - a.acc))).abs() <= 1e-15);
         }
     }
 

@@ -114,12 +114,27 @@ pub struct Outputs {
 impl Model {
     /// Outputs at (t, y) under the runtime state `run`, with right-continuous inputs.
     pub fn outputs_at(&self, run: &RunState, t: f64, y: &[f64]) -> Outputs {
-        let l = self.layout;
         let mut dy = [0.0f64; 64];
-        let mut o = Outputs::default();
         // right-continuous branch: a time just after t selects the post-breakpoint formula
         let t_branch = t + 1e-12 * (1.0 + t.abs());
-        self.eval::<true>(run, t, t_branch, y, &mut dy[..l.dim], &mut o);
+        self.outputs_with(run, t, t_branch, y, &mut dy[..self.layout.dim])
+    }
+
+    /// Outputs at (t, y) under `run` with the piecewise inputs' branch of `t_branch` (as
+    /// [`Model::eval`]), and the right-hand side f(t, y) written into `dy` (the same bits as
+    /// an evaluation without the outputs): one evaluation serves an integrator's derivative
+    /// and a sample at the same point.
+    pub fn outputs_with(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+    ) -> Outputs {
+        let l = self.layout;
+        let mut o = Outputs::default();
+        self.eval::<true>(run, t, t_branch, y, dy, &mut o);
         let nq = l.nq;
         let n = l.n;
         let r_w = self.vehicle.wheel_radius;

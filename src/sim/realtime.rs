@@ -11,9 +11,13 @@
 //! (§17.1) evaluates the friction quantities once per pass for all stuck DOFs (at most
 //! 4·N_FRICTION passes, one unless a mode changes), the driver reversal test (§18.2) two
 //! command evaluations, the shaper test (§15.8) at most 8 passes, one output evaluation per
-//! grid sample inside the step (⌈h / 1e-5 s⌉ + 1 of the online metrics, §19, and those of
-//! `dt`), and the flush of the components below [`FLUSH_BELOW`] (O(dim)), which keeps the
-//! arithmetic at rest out of the subnormal range.
+//! sample of `dt` inside the step, and the flush of the components below [`FLUSH_BELOW`]
+//! (O(dim)), which keeps the arithmetic at rest out of the subnormal range. The online
+//! metrics (§19) cost no evaluation of their own: a grid sample at a step's end comes from the
+//! step's end evaluation (the next step's first stage), and with a step longer than the grid
+//! (`vehicle`) the samples inside a step are interpolated between those at its ends
+//! ([`Sample::interpolate`], §19.1); one more output evaluation is taken only after a
+//! discontinuity (a breakpoint, a switch, the flush).
 
 use super::{grid, SimError, Simulation};
 use crate::metrics::online::Sample;
@@ -38,6 +42,10 @@ pub(super) struct FixedStep {
     rk: Rk4,
     f: Vec<f64>,
     f_valid: bool,
+    /// The online-metric sample at the current point (right-continuous), kept from the last
+    /// step's end evaluation for the interpolated grid samples of the next step (§19.1);
+    /// `None` after anything discontinuous.
+    start_sample: Option<Sample>,
 }
 
 /// The RK4 stability limit of the model's fastest damped mode (§20) [s]: the smallest
@@ -87,12 +95,14 @@ impl FixedStep {
             rk: Rk4::new(dim),
             f: vec![0.0; dim],
             f_valid: false,
+            start_sample: None,
         }))
     }
 
     /// Forgets the cached derivative (after a discontinuity or a state change).
     pub(super) fn invalidate(&mut self) {
         self.f_valid = false;
+        self.start_sample = None;
     }
 
     /// Steps and right-hand-side evaluations so far.
@@ -124,14 +134,25 @@ fn next_grid_point(t: f64, h: f64) -> f64 {
 /// they are); at rest it changes components that were below 1e-100 to 0.
 pub const FLUSH_BELOW: f64 = 1e-100;
 
-/// Sets the components of `v` with 0 < |x| < [`FLUSH_BELOW`] to a zero of their sign.
+/// Sets the components of `v` with 0 < |x| < [`FLUSH_BELOW`] to a zero of their sign;
+/// whether any changed.
 #[inline]
-fn flush_tiny(v: &mut [f64]) {
+fn flush_tiny(v: &mut [f64]) -> bool {
+    let mut changed = false;
     for x in v.iter_mut() {
-        if x.abs() < FLUSH_BELOW {
+        if x.abs() < FLUSH_BELOW && *x != 0.0 {
             *x = 0.0f64.copysign(*x);
+            changed = true;
         }
     }
+    changed
+}
+
+/// Whether `t` is a point of the grid k·d ([`grid::at_point`]).
+#[inline]
+fn on_grid(t: f64, d: f64) -> bool {
+    let k = grid::first_after(t, d, -grid::point_tol(t, d));
+    grid::at_point(k as f64 * d, t, d)
 }
 
 impl Simulation {
@@ -170,6 +191,8 @@ impl Simulation {
                 Self::online_push(om, &self.model, &self.run, self.t, &self.y);
             }
         }
+        // the online samples inside a step longer than the metric grid are interpolated (§19.1)
+        let lerp = self.online.is_some() && h > GRID_DT * (1.0 + 1e-9);
         let mut steps = 0u64;
         let mut first = true;
         while self.t < t_end {
@@ -219,19 +242,41 @@ impl Simulation {
                 t_branch: 0.5 * (t + end),
                 events: false,
             };
+            let (db_s, r_w) = (self.model.db_s, self.model.vehicle.wheel_radius);
             if !fx.f_valid {
-                seg.rhs(t, &self.y, &mut fx.f);
+                if lerp {
+                    // one evaluation: the derivative and the start sample (right-continuous:
+                    // the segment's branch is the one after t)
+                    let o = self
+                        .model
+                        .outputs_with(&run, t, seg.t_branch, &self.y, &mut fx.f);
+                    fx.start_sample = Some(Sample::from_outputs(&o, db_s, r_w));
+                } else {
+                    seg.rhs(t, &self.y, &mut fx.f);
+                }
                 fx.rk.rhs_evals += 1;
             }
-            fx.rk.step(
-                &seg,
-                t,
-                &self.y,
-                &fx.f,
-                end - t,
-                &mut y1[..dim],
-                &mut f1[..dim],
-            );
+            if lerp && fx.start_sample.is_none() {
+                let o = self.model.outputs_at(&run, t, &self.y);
+                fx.start_sample = Some(Sample::from_outputs(&o, db_s, r_w));
+            }
+            fx.rk
+                .advance(&seg, t, &self.y, &fx.f, end - t, &mut y1[..dim]);
+            // the derivative at the end, with the outputs there where a sample needs them (the
+            // same bits as the plain evaluation): the end of the interpolated samples, or the
+            // grid sample at the step's end (taken below if nothing discontinuous happens)
+            let end_due = self.online.is_some() && on_grid(end, GRID_DT)
+                || dt.is_some_and(|d| on_grid(end, d));
+            let end_outputs = if lerp || end_due {
+                Some(
+                    self.model
+                        .outputs_with(&run, end, seg.t_branch, &y1[..dim], &mut f1[..dim]),
+                )
+            } else {
+                seg.rhs(end, &y1[..dim], &mut f1[..dim]);
+                None
+            };
+            fx.rk.rhs_evals += 1;
             steps += 1;
             if !y1[..dim].iter().all(|v| v.is_finite()) {
                 return Err(SimError::BadState(format!(
@@ -239,8 +284,14 @@ impl Simulation {
                      smaller realtime_step or the accurate integrator"
                 )));
             }
+            let end_sample = match (lerp, &end_outputs) {
+                (true, Some(o)) => Some(Sample::from_outputs(o, db_s, r_w)),
+                _ => None,
+            };
             // the grid points strictly inside the step (the samples of `dt` and those of the
-            // online metrics, each evaluated once) from the cubic Hermite interpolant
+            // online metrics, each evaluated once) from the cubic Hermite interpolant; with a
+            // step longer than the metric grid the online samples are interpolated linearly
+            // between the samples at the step's ends (§19.1)
             loop {
                 let t_s = match (dt, k_next) {
                     (Some(d), Some(k)) => k as f64 * d,
@@ -255,37 +306,43 @@ impl Simulation {
                     break;
                 }
                 let theta = (tk - t) / (end - t);
-                rk4::hermite(
-                    end - t,
-                    theta,
-                    &self.y,
-                    &fx.f,
-                    &y1[..dim],
-                    &f1[..dim],
-                    &mut ys[..dim],
-                );
-                let o = self.model.outputs_at(&run, tk, &ys[..dim]);
+                let o = (t_s == tk || !lerp).then(|| {
+                    rk4::hermite(
+                        end - t,
+                        theta,
+                        &self.y,
+                        &fx.f,
+                        &y1[..dim],
+                        &f1[..dim],
+                        &mut ys[..dim],
+                    );
+                    self.model.outputs_at(&run, tk, &ys[..dim])
+                });
                 if t_s == tk {
-                    sink(&o);
+                    if let Some(o) = &o {
+                        sink(o);
+                    }
                     if let Some(k) = k_next.as_mut() {
                         *k += 1;
                     }
                 }
                 if t_o == tk {
                     if let Some(om) = self.online.as_deref_mut() {
-                        om.push(&Sample::from_outputs(
-                            &o,
-                            self.model.db_s,
-                            self.model.vehicle.wheel_radius,
-                        ));
+                        let sample = match (&fx.start_sample, &end_sample, &o) {
+                            (Some(a), Some(b), _) if lerp => {
+                                Sample::interpolate(a, b, theta, end - t)
+                            }
+                            (_, _, Some(o)) => Sample::from_outputs(o, db_s, r_w),
+                            _ => unreachable!("a sample without outputs or ends"),
+                        };
+                        om.push(&sample);
                     }
                 }
             }
             self.t = end;
             self.y.copy_from_slice(&y1[..dim]);
             fx.f.copy_from_slice(&f1[..dim]);
-            flush_tiny(&mut self.y);
-            flush_tiny(&mut fx.f);
+            let flushed = flush_tiny(&mut self.y) | flush_tiny(&mut fx.f);
             if let Some(om) = self.online.as_deref_mut() {
                 om.flush_tiny(FLUSH_BELOW);
             }
@@ -299,8 +356,13 @@ impl Simulation {
             if changed {
                 fx.invalidate();
             }
+            // the end evaluation is the sample at the new point unless something discontinuous
+            // happened there (a breakpoint, a switch) or the flush moved the state
+            let continuous = fx.f_valid && !flushed;
+            fx.start_sample = if continuous { end_sample } else { None };
             // a grid point at the step's end: right-continuous, evaluated once for both grids
-            self.sample_at_point(dt, &mut k_next, sink);
+            let pre = end_outputs.filter(|_| continuous);
+            self.sample_at_point(dt, &mut k_next, pre.as_ref(), sink);
         }
         Ok(())
     }

@@ -13,6 +13,7 @@ impl Simulation {
         &mut self,
         dt: Option<f64>,
         k_next: &mut Option<u64>,
+        pre: Option<&Outputs>,
         sink: &mut F,
     ) {
         let t = self.t;
@@ -23,16 +24,23 @@ impl Simulation {
             .as_deref()
             .is_some_and(|om| grid::at_point(om.next_time(), t, GRID_DT));
         if s_due || o_due {
-            let o = self.model.outputs_at(&self.run, self.t, &self.y);
+            let fresh;
+            let o = match pre {
+                Some(o) => o,
+                None => {
+                    fresh = self.model.outputs_at(&self.run, self.t, &self.y);
+                    &fresh
+                }
+            };
             if s_due {
-                sink(&o);
+                sink(o);
                 if let Some(k) = k_next.as_mut() {
                     *k += 1;
                 }
             }
             if let (Some(om), true) = (self.online.as_deref_mut(), o_due) {
                 om.push(&Sample::from_outputs(
-                    &o,
+                    o,
                     self.model.db_s,
                     self.model.vehicle.wheel_radius,
                 ));

@@ -41,6 +41,7 @@ impl Rk4 {
 
     /// One step of size h from (t, y) with the derivative `f0` = f(t, y) given: writes y(t + h)
     /// into `y1` and f(t + h, y1) into `f1` (the next step's first stage). 4 evaluations.
+    #[allow(clippy::too_many_arguments)]
     pub fn step<S: OdeSystem + ?Sized>(
         &mut self,
         sys: &S,
@@ -50,6 +51,23 @@ impl Rk4 {
         h: f64,
         y1: &mut [f64],
         f1: &mut [f64],
+    ) {
+        self.advance(sys, t, y, f0, h, y1);
+        sys.rhs(t + h, y1, f1);
+        self.rhs_evals += 1;
+    }
+
+    /// [`Rk4::step`] without the end derivative: writes y(t + h) into `y1` (3 evaluations);
+    /// the caller evaluates f(t + h, y1) itself (e.g. together with the outputs there) and
+    /// counts it.
+    pub fn advance<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &[f64],
+        f0: &[f64],
+        h: f64,
+        y1: &mut [f64],
     ) {
         let n = y.len();
         let half = 0.5 * h;
@@ -69,8 +87,7 @@ impl Rk4 {
         for i in 0..n {
             y1[i] = y[i] + h6 * (f0[i] + 2.0 * (self.k2[i] + self.k3[i]) + self.k4[i]);
         }
-        sys.rhs(t + h, y1, f1);
-        self.rhs_evals += 4;
+        self.rhs_evals += 3;
         self.steps += 1;
     }
 }
