@@ -1,3 +1,4 @@
+// ~700 lines: the Simulation type and its accurate (DOP853) advance loop; fixed-step, sampling, switches and snapshots are in sim/.
 //! A running simulation: the model, the DOP853 integrator and the state, with exact stops at
 //! arbitrary times, breakpoints at the input discontinuities, dense sampling on fixed grids
 //! and value-based save/restore. The FMU, the CLI and the optimiser all drive this type.

@@ -1,3 +1,4 @@
+// ~710 lines: one table of bad inputs, each case a few lines; splitting it would scatter the table.
 //! A table of bad inputs, each run in-process on a fresh instance of the built libpgep.so:
 //! the expected status, no crash, and a log message that names the variable or function.
 

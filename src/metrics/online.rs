@@ -1,3 +1,4 @@
+// ~720 lines, 245 of them unit tests: the accumulator and its tests read best together.
 //! Online metrics (spec §19): the metrics of §8/§15.4 accumulated while the simulation runs, on
 //! the absolute grid t_k = k·h, h = [`GRID_DT`] = 1e-5 s (the metric grid of §16.1), from the
 //! integrator's dense output, so that a master at any communication step sees the µs-scale
