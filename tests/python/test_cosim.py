@@ -11,6 +11,7 @@ from __future__ import annotations
 import pytest
 
 from pgep_py.cosim import driver as cosim_driver
+from pgep_py.paths import REPO
 
 STEPS = (1e-4, 1e-3, 1e-2)
 
@@ -40,6 +41,16 @@ def test_error_grows_with_the_step_without_derivatives(table):
     # the input derivatives remove the one-step lag of the held pedal
     for h in STEPS:
         assert table[(True, h)]["v"] < table[(False, h)]["v"]
+
+
+def test_readme_table_file_holds_these_runs(fmu_path, table, reference):
+    """scripts/results/cosim-driver.md (README's table, written by `--md`) holds the errors of
+    these runs: a re-run of the same couplings gives the same cells."""
+    for h in STEPS:
+        cells = cosim_driver.md_row((REPO / "scripts" / "results" / "cosim-driver.md").read_text(), h)
+        ctl = cosim_driver.errors(cosim_driver.cosimulate(fmu_path, h, 0.6, True, True), reference)
+        assert cells == [cosim_driver.md_cells(table[(True, h)]),
+                         cosim_driver.md_cells(table[(False, h)]), cosim_driver.md_cells(ctl)], h
 
 
 def test_pedal_really_comes_from_outside(fmu_path):

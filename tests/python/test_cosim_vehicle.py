@@ -17,6 +17,7 @@ import pytest
 
 from pgep_py.cosim import driver as cosim_driver
 from pgep_py.cosim import vehicle as cv
+from pgep_py.paths import REPO
 
 STEPS = (1e-4, 1e-3, 1e-2)
 
@@ -51,6 +52,16 @@ def test_error_grows_with_the_step_at_the_order_of_the_scheme(table):
             assert 10 ** (order - 0.3) < hi / lo < 10 ** (order + 0.3), (der, a)
     # output derivatives measurably help the coupled accuracy (here > 10x at 1e-3 s)
     assert table[(True, 1e-3)]["a"] * 10 < table[(False, 1e-3)]["a"]
+
+
+def test_readme_table_file_holds_these_runs(table):
+    """scripts/results/cosim-vehicle.md (README's tables, written by `--md`) holds, for the
+    compliant set, the errors of these runs (same steps, stop time, window and reference)."""
+    assert cv.MD_SETS[0][1:] == (True, STEPS, 0.7, (0.2, 0.7))
+    text = (REPO / "scripts" / "results" / "cosim-vehicle.md").read_text()
+    for h in STEPS:
+        assert cosim_driver.md_row(text, h) == [cosim_driver.md_cells(table[(d, h)])
+                                                  for d in (True, False)], h
 
 
 def test_coupled_run_is_the_internal_physics(fmu_path, reference):

@@ -12,6 +12,7 @@ the last communication point (a one-step-delayed feedback loop: the conventional
 
     .venv/bin/python -m pgep_py.cosim.driver --steps 1e-3            # coupled run vs the internal run
     .venv/bin/python -m pgep_py.cosim.driver --steps 1e-4,1e-3,1e-2  # error growth with the step
+    .venv/bin/python -m pgep_py.cosim.driver --md scripts/results/cosim-driver.md  # README's table
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -132,6 +134,59 @@ def error_table(run, reference: dict, steps, flags=(True, False), errors_fn=None
     return rows
 
 
+def fmt_err(x: float) -> str:
+    """A relative error at two significant digits (``4.3e-9``); "–" when not resolved (NaN)."""
+    if not np.isfinite(x):
+        return "–"
+    m, e = f"{x:.1e}".split("e")
+    return f"{m}e{int(e)}"
+
+
+def fmt_step(h: float) -> str:
+    """A communication step as README writes it: 1e-4, 2.5e-3."""
+    m, e = f"{h:e}".split("e")
+    return f"{m.rstrip('0').rstrip('.')}e{int(e)}"
+
+
+def md_cells(e: dict) -> str:
+    """``v / a / jerk10`` of one errors() dict."""
+    return " / ".join(fmt_err(e[k]) for k in ("v", "a", "jerk10"))
+
+
+def md_row(text: str, h: float) -> list[str]:
+    """The cells after the step of the first table row of ``text`` at the step ``h`` (a file of
+    :func:`results_md`); ValueError when there is none."""
+    for ln in text.splitlines():
+        if ln.startswith(f"| {fmt_step(h)} |"):
+            return [c.strip() for c in ln.strip("|").split("|")][1:]
+    raise ValueError(f"no table row for the step {h:g}")
+
+
+#: README's driver table: (column, pedal input derivatives, outside controller); the
+#: controller's T_m_cmd is sent without a rate (held over the step)
+MD_COLUMNS = (("pedal + derivatives", True, False), ("pedal, zero-order hold", False, False),
+              ("pedal + derivatives, outside controller (T_m_cmd held)", True, True))
+
+
+def results_md(fmu_path, steps, stop_time: float, command: str) -> str:
+    """The markdown table of README (scripts/results/cosim-driver.md): the coupled run's errors
+    against the internal run for every step and every MD_COLUMNS variant, headed by ``command``."""
+    ref = cosimulate(fmu_path, 1e-4, stop_time, outside=False)
+    out = ["# Outside driver and motor controller through the FMU (fmpy master)", "",
+           f"Command: `{command}` (paper set, standard scenario to {stop_time:g} s, communication "
+           f"steps {', '.join(fmt_step(h) for h in steps)} s). Relative errors against the FMU's "
+           "internal run at 1e-4 s, both sampled at the coupled communication points: max |Δv| / "
+           "max |v|, max |Δa| / max |a| and the 10 Hz low-pass jerk peak in 0.2–0.5 s (– where the "
+           "step cannot resolve 10 Hz).", "",
+           "| step [s] | " + " | ".join(f"{c}: v / a / jerk10" for c, _, _ in MD_COLUMNS) + " |",
+           "|---|" + "---|" * len(MD_COLUMNS)]
+    for h in steps:
+        cells = [md_cells(errors(cosimulate(fmu_path, h, stop_time, der, ctl), ref))
+                 for _, der, ctl in MD_COLUMNS]
+        out.append(f"| {fmt_step(h)} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
 def main(argv=None) -> int:
     from ..paths import DIST_FMU
 
@@ -142,10 +197,19 @@ def main(argv=None) -> int:
     ap.add_argument("--stop-time", type=float, default=0.6)
     ap.add_argument("--no-derivatives", action="store_true", help="zero-order hold of the pedal")
     ap.add_argument("--controller", action="store_true", help="outside T_m_cmd (shaper = 5)")
+    ap.add_argument("--md", metavar="PATH", help="write README's table of every variant (with "
+                    "and without derivatives, with the controller) to PATH instead")
     a = ap.parse_args(argv)
+    steps = [float(x) for x in a.steps.split(",")]
+    if a.md:
+        cmd = "python -m pgep_py.cosim.driver " + " ".join(argv if argv is not None else sys.argv[1:])
+        text = results_md(a.fmu, steps, a.stop_time, cmd.strip())
+        Path(a.md).write_text(text)
+        print(text, end="")
+        return 0
     ref = cosimulate(a.fmu, 1e-4, a.stop_time, outside=False)
     print(f"{'step [s]':>9} {'v err':>10} {'a err':>10} {'jerk10 err':>11}")
-    for h in (float(x) for x in a.steps.split(",")):
+    for h in steps:
         c = cosimulate(a.fmu, h, a.stop_time, not a.no_derivatives, a.controller)
         e = errors(c, ref)
         print(f"{h:9.0e} {e['v']:10.2e} {e['a']:10.2e} {e['jerk10']:11.2e}")

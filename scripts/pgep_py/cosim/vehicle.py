@@ -31,6 +31,7 @@ Master algorithm (``--scheme``):
     .venv/bin/python -m pgep_py.cosim.vehicle             # compliant set, steps 1e-4, 1e-3, 1e-2
     .venv/bin/python -m pgep_py.cosim.vehicle --rigid --steps 1e-5,1e-4,1e-3
     .venv/bin/python -m pgep_py.cosim.vehicle --stability # largest stable communication step
+    .venv/bin/python -m pgep_py.cosim.vehicle --md scripts/results/cosim-vehicle.md  # README's tables
 """
 
 from __future__ import annotations
@@ -39,12 +40,14 @@ import argparse
 import math
 import shutil
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from .body import Body  # the outside vehicle body
 from .driver import Driver  # the outside driver: brake-pedal ramp
 from .driver import errors as driver_errors
+from .driver import fmt_err, fmt_step, md_cells
 
 OUTPUTS = ["v", "a", "jerk", "T_m", "T_hyd", "T_wheel_coupling", "T_hyd_body", "a_rp", "v_fd"]
 COUPLING = ["T_wheel_coupling", "T_hyd_body"]
@@ -180,6 +183,42 @@ def stability_limit(fmu_path, compliant: bool = True, scheme: str = "gs",
     return last, res
 
 
+#: README's tables: (set, compliant, steps, stop time, window of the 10 Hz jerk peak)
+MD_SETS = (("compliant set", True, (1e-4, 1e-3, 1e-2), 0.7, (0.2, 0.7)),
+           ("rigid paper set (`--rigid`)", False, (1e-5, 1e-4, 1e-3), 0.7, (0.2, 0.7)))
+
+
+def results_md(fmu_path, command: str) -> str:
+    """README's tables (scripts/results/cosim-vehicle.md), headed by ``command``: for each of
+    MD_SETS the outside body's errors against the internal-vehicle run (Gauss–Seidel, with the
+    torques' output derivatives and held), and the stability search of the compliant set with
+    the torques held (:func:`stability_limit`)."""
+    out = ["# Outside vehicle body through the FMU (fmpy master, Gauss–Seidel)", "",
+           f"Command: `{command}`. Relative errors of the outside body's v, a and 10 Hz low-pass "
+           "jerk peak against the FMU's internal-vehicle run at the finest step of the table, "
+           "both at the coupled communication points (max |Δv| / max |v|, max |Δa| / max |a|; "
+           "– where the step cannot resolve 10 Hz).", ""]
+    for title, compliant, steps, stop, window in MD_SETS:
+        ref = cosimulate(fmu_path, min(steps), stop, compliant, outside=False)
+        out += [f"**{title}**, standard scenario to {stop:g} s, jerk window "
+                f"{window[0]:g}–{window[1]:g} s:", "",
+                "| step [s] | with output derivatives: v / a / jerk10 | torques held: v / a / jerk10 |",
+                "|---|---|---|"]
+        for h in steps:
+            cells = [md_cells(errors(cosimulate(fmu_path, h, stop, compliant, output_derivatives=d),
+                                     ref, window)) for d in (True, False)]
+            out.append(f"| {fmt_step(h)} | " + " | ".join(cells) + " |")
+        out.append("")
+    last, res = stability_limit(fmu_path, True, output_derivatives=False)
+    rows = [f"{fmt_step(h)}: " + (f"a {fmt_err(e['a'])}" if isinstance(e, dict) else "diverged")
+            for h, e in res.items()]
+    lim = f"{last:g} s" if last is not None else "none of the steps"
+    out += [f"**Stability** (compliant set, torques held, 1.4 s, a run counts as unstable when it "
+            f"diverges or its a error reaches 0.5): largest stable step {lim}; a error per step: "
+            + ", ".join(rows) + "."]
+    return "\n".join(out) + "\n"
+
+
 def main(argv=None) -> int:
     from ..paths import DIST_FMU
 
@@ -192,7 +231,15 @@ def main(argv=None) -> int:
     ap.add_argument("--scheme", choices=("gs", "jacobi"), default="gs")
     ap.add_argument("--no-output-derivatives", action="store_true")
     ap.add_argument("--stability", action="store_true", help="search the stable step range")
+    ap.add_argument("--md", metavar="PATH", help="write README's tables (both sets, with and "
+                    "without output derivatives, the stability search) to PATH instead")
     a = ap.parse_args(argv)
+    if a.md:
+        cmd = "python -m pgep_py.cosim.vehicle " + " ".join(argv if argv is not None else sys.argv[1:])
+        text = results_md(a.fmu, cmd.strip())
+        Path(a.md).write_text(text)
+        print(text, end="")
+        return 0
     compliant = not a.rigid
     steps = [float(x) for x in a.steps.split(",")]
     if a.stability:
