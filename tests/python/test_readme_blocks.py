@@ -6,6 +6,8 @@ dist/, target/, scripts/, src/, tests/, modelDescription/ and .venv), so the fil
 ``bash -euo pipefail``; Python blocks with this interpreter. A Python block's
 ``# prints: TEXT`` comment is its expected output: the numbers of TEXT must be printed, each
 within 1 % (the FMU is deterministic at a fixed tolerance; 1 % covers the printed rounding).
+A Python block followed by a file block (pgep_py.tools.readme_files ``--run-examples``) has its
+expected output in that file, checked the same way; every Python block has an expected output.
 
 Nothing is skipped silently. Two kinds of lines are not run as written, each listed below with
 its reason, and each must still occur in README (so the lists cannot go stale):
@@ -24,6 +26,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from pgep_py.tools import readme_files
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
@@ -103,6 +107,17 @@ def is_ci_block(body: str) -> bool:
 
 
 BLOCKS = blocks(README.read_text())
+#: {code: output file} of the Python blocks whose output README splices from a file
+EXAMPLES = readme_files.examples(README.read_text())
+
+
+def expected_outputs(body: str) -> list[str]:
+    """What a Python block must print: its ``# prints: TEXT`` lines and, for an example with
+    its output file, that file's output lines."""
+    out = re.findall(r"^# prints: (.*)$", body, re.M)
+    if body in EXAMPLES:
+        out += readme_files.output_of((ROOT / EXAMPLES[body]).read_text()).splitlines()
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -127,6 +142,8 @@ def test_readme_has_blocks_and_the_exclusions_are_current():
     assert {"sh", "python"} <= langs, langs
     assert sum(is_ci_block(b) for _, _, b in BLOCKS) == 1, "the CI block is gone or doubled"
     lines = {ln for _, lang, b in BLOCKS if lang != "python" for ln in logical_lines(b)}
+    mute = [n for n, lang, b in BLOCKS if lang == "python" and not expected_outputs(b)]
+    assert not mute, f"README Python blocks at lines {mute} have no expected output"
     stale = [k for k in SUBSTITUTES if k not in lines]
     assert not stale, f"SUBSTITUTES lists lines README no longer has: {stale}"
 
@@ -137,7 +154,7 @@ def test_readme_block_runs_as_written(line, lang, body, workdir):
         r = subprocess.run([sys.executable, "-c", body], cwd=workdir, env=_env(),
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, f"README line {line}:\n{r.stderr[-3000:]}"
-        for expected in re.findall(r"^# prints: (.*)$", body, re.M):
+        for expected in expected_outputs(body):
             want = [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", expected)]
             got = [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", r.stdout)]
             assert len(got) >= len(want), r.stdout
