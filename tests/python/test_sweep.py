@@ -153,3 +153,14 @@ def test_each_case_uses_its_sets_windows_and_stop_time(set_rows):
     assert compliant.E_regen == pytest.approx(23.9, rel=0.01)
     assert sweep.case_stop_time({"driveline_compliance": True}) == pytest.approx(0.7)
     assert sweep.case_stop_time({}) == pytest.approx(0.5)
+
+
+def test_output_grid_file_is_a_rerun(fmu_path):
+    """scripts/results/output-grid.md (README's output-grid table, `--compare-grids`) is what the
+    command writes now: the same runs give the same table."""
+    from pgep_py.paths import REPO
+
+    text = (REPO / "scripts" / "results" / "output-grid.md").read_text()
+    command = text.split("`")[1]
+    assert command == "python -m pgep_py.sweep --compare-grids scripts/results/output-grid.md"
+    assert sweep.compare_grids_md(fmu_path, command) == text

@@ -297,6 +297,33 @@ def write_table(df, out: str | Path) -> tuple[Path, Path]:
     return csv, pq
 
 
+#: the output-grid comparison (`--compare-grids`): the Conventional standard scenario of each
+#: set, the metrics compared, the two output intervals [s]
+GRID_CASES = (("paper set", {}), ("compliant set", {"driveline_compliance": True}))
+GRID_METRICS = ("jerk_peak_raw", "jerk_peak_lp10", "arp_rms_paper", "arp_rms_long",
+                "speed_fluct", "E_regen")
+GRIDS = (1e-5, 1e-4)
+
+
+def compare_grids_md(fmu_path, command: str) -> str:
+    """README's output-grid table (scripts/results/output-grid.md), headed by ``command``: every
+    GRID_METRICS of the GRID_CASES runs (serial) on both GRIDS, and the coarse grid's change."""
+    runs = {h: run_sweep([c for _, c in GRID_CASES], fmu_path, None, h, serial=True,
+                         progress=False) for h in GRIDS}
+    fine, coarse = (f"{h:.0e}".replace("e-0", "e-") for h in GRIDS)
+    out = [f"Command: `{command}` (the Conventional standard scenario of both sets, each to the "
+           f"end of its set's last metric window; metrics of `scripts/pgep_py/metrics.py` on "
+           f"the output samples). Change of the {coarse} s grid against the {fine} s grid, on "
+           "which the metrics are authoritative.", "",
+           f"| set | metric | {fine} s grid | {coarse} s grid | change |", "|---|---|---|---|---|"]
+    for i, (name, _) in enumerate(GRID_CASES):
+        for m in GRID_METRICS:
+            a, b = (float(runs[h][m].iloc[i]) for h in GRIDS)
+            ch = f"{100 * (b - a) / a:+.1f} %".replace("-", "−") if a else "–"
+            out.append(f"| {name} | {m} | {a:.4g} | {b:.4g} | {ch} |")
+    return "\n".join(out) + "\n"
+
+
 def _kv(items, conv):
     d = {}
     for it in items or []:
@@ -335,8 +362,12 @@ def main(argv=None) -> int:
                          "window of the case's set, 0.5 s paper set, 0.7 s compliant set)")
     ap.add_argument("--interval", type=float, default=1e-5,
                     help="output interval [s] (default 1e-5, the grid on which the metrics are "
-                         "authoritative; 1e-4 for quick screening: it aliases a_rp RMS by a third "
-                         "and the raw jerk peak by -15 %%)")
+                         "authoritative; 1e-4 for quick screening: it aliases the a_rp RMS and "
+                         "the raw jerk peak, see --compare-grids)")
+    ap.add_argument("--compare-grids", metavar="PATH",
+                    help="instead of a sweep: run the Conventional standard scenario of both "
+                         "sets on the 1e-5 s and the 1e-4 s output grid (serial) and write the "
+                         "metrics of both to PATH (README's table)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--serial", action="store_true", help="run in this process, no Dask")
     mode.add_argument("--scheduler", metavar="ADDRESS", help="address of a running Dask scheduler")
@@ -344,6 +375,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/sweep", help="output prefix: PREFIX.csv and PREFIX.parquet")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = ap.parse_args(argv)
+    if a.compare_grids:
+        args = argv if argv is not None else sys.argv[1:]
+        text = compare_grids_md(a.fmu, "python -m pgep_py.sweep " + " ".join(args))
+        Path(a.compare_grids).write_text(text)
+        print(text, end="")
+        return 0
 
     try:
         fixed = _kv(a.set, _value)
