@@ -191,3 +191,18 @@ def test_robust_block_renders_from_the_files():
     body = R.render_robust(reps, fronts)
     reps[0][1]["corners"][0]["changes"]["jerk_raw_pct"] += 7.0
     assert R.render_robust(reps, fronts) != body
+
+
+def test_reference_agreement_is_computed_from_both_files():
+    """The RESULTS block's agreement with the reference implementation is computed from
+    standard_scenario.json and tests/data/compliant_metrics.json (a changed reference value
+    changes it), and lies within the tests' 2 % acceptance."""
+    sc = R.load_scenarios()
+    ref = json.loads(R.REFERENCE_COMPLIANT.read_text())
+    worst = R.reference_agreement(sc, ref)
+    assert 0 < worst <= 2.0, worst
+    body = R.render(sc, ref=ref)
+    assert f"to {worst:.2g} % at worst" in body
+    ref["profiles"]["conventional"]["metrics_dt1e5"]["E_regen_kJ"] *= 1.015
+    assert R.reference_agreement(sc, ref) == pytest.approx(100 * (1 - 1 / 1.015), rel=1e-3)
+    assert R.render(sc, ref=ref) != body

@@ -223,13 +223,45 @@ def render_shapers(sc: dict, set_name: str, reports: list[tuple[Path, dict]]) ->
     return out
 
 
-def render(sc: dict | None = None, reports: list | None = None) -> str:
+#: the independent reference implementation's compliant-set metrics (tests/data/README.md)
+REFERENCE_COMPLIANT = REPO / "tests" / "data" / "compliant_metrics.json"
+#: its profile of each compliant standard-scenario case, and the converged metrics compared
+#: (the scenario JSON field -> the reference's name; tests/core_compliant.rs compares the same)
+REFERENCE_PROFILES = {"conventional": "conventional", "tsrbm": "tsrbm_dt090"}
+REFERENCE_FIELDS = {
+    "jerk_peak_raw": "jerk_peak_raw", "jerk_peak_filt": "jerk_peak_lp10",
+    "jerk_peak_lp2": "jerk_peak_lp2", "arp_rms_paper": "arp_rms_paper",
+    "arp_rms_long": "arp_rms_long", "arp_planet_rms_paper": "arp_planet_rms_paper",
+    "arp_planet_rms_long": "arp_planet_rms_long", "speed_fluct_kmh": "speed_fluct_v_kmh",
+    "speed_fluct_fd_kmh": "speed_fluct_v_fd_kmh", "speed_fluct_hub_kmh": "speed_fluct_v_hub_kmh",
+    "speed_fluct_motor_kmh": "speed_fluct_v_motor_kmh",
+    "speed_fluct_fd_slipcorr_kmh": "speed_fluct_v_fd_slipcorr_kmh",
+    "speed_fluct_hub_slipcorr_kmh": "speed_fluct_v_hub_slipcorr_kmh",
+    "e_regen_kj": "E_regen_kJ", "acc_min": "acc_min"}
+
+
+def reference_agreement(sc: dict, ref: dict | None = None) -> float:
+    """The worst |relative difference| in % between the compliant standard-scenario cases of
+    ``sc`` and the reference implementation's metrics (REFERENCE_FIELDS, both profiles)."""
+    ref = ref if ref is not None else json.loads(REFERENCE_COMPLIANT.read_text())
+    worst = 0.0
+    for shaper, profile in REFERENCE_PROFILES.items():
+        ours, theirs = scenario(sc, "compliant", shaper)["metrics"], ref["profiles"][profile]["metrics_dt1e5"]
+        for f, g in REFERENCE_FIELDS.items():
+            worst = max(worst, abs(pct(ours[f], theirs[g])))
+    return worst
+
+
+def render(sc: dict | None = None, reports: list | None = None, ref: dict | None = None) -> str:
     sc = sc if sc is not None else load_scenarios()
     reports = reports if reports is not None else optima()
+    agree = reference_agreement(sc, ref)
     out = [f"All changes: {SIGN}, against Conventional on the same parameter set, windows and "
            f"tolerance. † = {RATTLE_NOTE}: on the paper set the gear rattle after the first "
            "backlash impact is reproducible between implementations only statistically "
-           "(`tests/data/README.md`); the compliant set's converged metrics agree to 0.5 % (the tests accept 2 %).", ""]
+           "(`tests/data/README.md`); the compliant set's converged metrics (both cases of "
+           "`standard_scenario.json`) agree with the reference implementation's "
+           f"(`tests/data/compliant_metrics.json`) to {agree:.2g} % at worst (the tests accept 2 %).", ""]
     out += render_standard(sc)
     out += render_shapers(sc, "paper", reports)
     out += render_shapers(sc, "compliant", reports)
