@@ -101,6 +101,9 @@ def test_stability_limit_of_the_explicit_coupling_compliant_set(fmu_path):
     limit = 2 * j_b / (c_kappa * r_w ** 2 / v)
     stable, unstable = 0.2, 0.7
     assert stable < limit < unstable, limit
+    # README's figure (cosim-vehicle.md) is the same bound, computed from the parameter files
+    bound, relax = cv.coupling_time_scales()
+    assert bound == pytest.approx(limit, rel=1e-3) and relax == pytest.approx(0.25 / v)
     last, res = cv.stability_limit(fmu_path, True, output_derivatives=False,
                                    steps=(0.05, 0.1, stable, unstable), stop_time=1.4)
     print(f"compliant: 2 J_b / c = {limit:.3g} s, {res}")

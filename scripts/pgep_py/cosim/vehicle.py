@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import params as pparams
 from .body import Body  # the outside vehicle body
 from .driver import Driver  # the outside driver: brake-pedal ramp
 from .driver import errors as driver_errors
@@ -183,6 +184,17 @@ def stability_limit(fmu_path, compliant: bool = True, scheme: str = "gs",
     return last, res
 
 
+def coupling_time_scales() -> tuple[float, float]:
+    """(2 J_b / c, σ / |v|) [s] of the compliant set at its initial speed: the explicit
+    coupling's stability bound with the torques held, where the body J_b (the FMU's
+    ``J_body_coupling``) sees the tyres' slip damper c = C_κ r_w² / |v| (C_κ = 2 C_Fκ, the axle,
+    §15), and the tyre's relaxation time."""
+    p = pparams.load(True)
+    v = p["initial_speed_kmh"] / 3.6
+    c = 2 * p["tyre_slip_stiffness_per_tyre_N"] * p["wheel_radius_m"] ** 2 / v
+    return 2 * pparams.body_inertia_coupling(True) / c, p["tyre_relaxation_length_m"] / v
+
+
 #: README's tables: (set, compliant, steps, stop time, window of the 10 Hz jerk peak)
 MD_SETS = (("compliant set", True, (1e-4, 1e-3, 1e-2), 0.7, (0.2, 0.7)),
            ("rigid paper set (`--rigid`)", False, (1e-5, 1e-4, 1e-3), 0.7, (0.2, 0.7)))
@@ -213,9 +225,12 @@ def results_md(fmu_path, command: str) -> str:
     rows = [f"{fmt_step(h)}: " + (f"a {fmt_err(e['a'])}" if isinstance(e, dict) else "diverged")
             for h, e in res.items()]
     lim = f"{last:g} s" if last is not None else "none of the steps"
+    bound, relax = coupling_time_scales()
     out += [f"**Stability** (compliant set, torques held, 1.4 s, a run counts as unstable when it "
             f"diverges or its a error reaches 0.5): largest stable step {lim}; a error per step: "
-            + ", ".join(rows) + "."]
+            + ", ".join(rows) + f". From the parameters at the initial speed: the explicit "
+            f"coupling's bound 2 J_b / c = {bound:.2f} s, the tyre's relaxation time σ / |v| = "
+            f"{1e3 * relax:.1f} ms (`coupling_time_scales`)."]
     return "\n".join(out) + "\n"
 
 
