@@ -1,4 +1,4 @@
-// ~850 lines: Dop853 with its API, call/step phases and trial-step formulas (one struct); events and rejections in events.rs.
+// ~820 lines: Dop853 with its API, call/step phases and trial-step formulas (one struct); events in events.rs.
 //! The DOP853 integrator [`Dop853`]: construction, options, save/restore, and `integrate`,
 //! split into its phases (trial step → error test → event scan → accept / reject / retake).
 
@@ -98,10 +98,10 @@ impl std::fmt::Debug for Dop853 {
 
 /// Step-size controller constants of one `integrate` call (Hairer's `expo1`, `safe`,
 /// `facc1 = 1/fac_min`, `facc2 = 1/fac_max`, and `beta`).
-pub(super) struct Controller {
-    pub(super) expo1: f64,
-    pub(super) safe: f64,
-    pub(super) facc1: f64,
+struct Controller {
+    expo1: f64,
+    safe: f64,
+    facc1: f64,
     facc2: f64,
     beta: f64,
 }
@@ -132,23 +132,17 @@ pub(super) struct StepLoop {
     /// Step attempts so far (accepted, rejected or discarded).
     steps: u64,
     /// The last attempt of the current step was rejected.
-    pub(super) reject: bool,
+    reject: bool,
     /// Consecutive non-finite trials.
     nonfinite: u32,
     /// Component of the last rejection caused by non-finite values (None: error test).
-    pub(super) last_nonfinite: Option<usize>,
+    last_nonfinite: Option<usize>,
     /// Forced step (event retake): (h, index of the event whose root the step ends at).
     pub(super) forced: Option<(f64, Option<usize>)>,
     /// Pull-backs of the current step (last stage across a switching surface).
     pub(super) pullbacks: u32,
     /// Step size to start with after the event step.
     pub(super) cap: Option<f64>,
-    /// The forced step ends at the linearly interpolated root of g_k in a trial rejected by
-    /// the error test: `(k, the controller's step after that rejection)`.
-    pub(super) from_rejection: Option<(usize, f64)>,
-    /// Consecutive accepted steps retaken up to such an estimate that stopped short of the
-    /// surface (see [`Dop853::short_retake`]).
-    pub(super) short_retakes: u32,
 }
 
 impl StepLoop {
@@ -160,7 +154,6 @@ impl StepLoop {
         self.pullbacks = 0;
         self.forced = None;
         self.cap = None;
-        self.from_rejection = None;
     }
 }
 
@@ -413,43 +406,21 @@ impl Dop853 {
             }
             let mut h_next = self.propose(&run, &at, err, &ctl);
             let mut event_k = run.forced.and_then(|(_, kk)| kk);
-            // the step ends at a root estimated in a rejected trial (not confirmed by a scan)
-            let mut estimated = None;
             if n_ev > 0 {
                 match self.scan_step(sys, &mut run, &at, h_next) {
                     StepEvents::Retake => continue,
                     StepEvents::Keep(Some(kk)) => event_k = Some(kk),
-                    StepEvents::Keep(None) => estimated = run.from_rejection,
+                    StepEvents::Keep(None) => {}
                 }
             }
             if let Some(c) = run.cap {
                 h_next = c;
             }
-            match estimated {
-                Some((kk, h_rej)) => {
-                    if self.short_retake(&mut run, kk) {
-                        // the rejection was the step size's: take the controller's step
-                        h_next = h_next.min(h_rej);
-                    }
-                }
-                None => run.short_retakes = 0,
-            }
             if n_ev > 0 && event_k.is_none() {
                 event_k = self.ends_in_front(&at);
             }
             h_next = h_next.min(self.opts.max_step);
-            let tentative = estimated.is_some();
-            self.accept(
-                sys,
-                t,
-                y,
-                &at,
-                err,
-                h_next,
-                (event_k, tentative),
-                n_ev,
-                &mut on_step,
-            );
+            self.accept(sys, t, y, &at, err, h_next, event_k, n_ev, &mut on_step);
             run.accepted();
             if at.last || sys.stop_requested() {
                 return Ok(());
@@ -600,6 +571,51 @@ impl Dop853 {
         }
     }
 
+    /// Rejected by the error test: retake up to the (linearly interpolated) root if an event
+    /// function changed sign in the step (the kink is the likely cause), pull back a retake
+    /// whose last stage lies across a surface, or else shrink the step by the controller.
+    fn reject<S: OdeSystem>(
+        &mut self,
+        sys: &S,
+        run: &mut StepLoop,
+        at: &Attempt,
+        err: f64,
+        n_ev: usize,
+        ctl: &Controller,
+    ) {
+        self.stats.rejected += 1;
+        run.last_nonfinite = None;
+        run.reject = true;
+        let fac11 = err.powf(ctl.expo1);
+        let h_rej = at.h / ctl.facc1.min(fac11 / ctl.safe);
+        // a kink inside the step? retake up to the (linearly interpolated) root
+        let mut retake = None;
+        if n_ev > 0 {
+            retake = self.root_in_rejected_step(sys, at);
+            if let Some((t_root, kk)) = retake {
+                run.forced = Some((t_root - at.t_old, Some(kk)));
+                if run.cap.is_none() {
+                    run.cap = Some(at.h_ctrl);
+                }
+            }
+        }
+        if retake.is_none() && run.forced.is_some() && run.pullbacks < 3 {
+            // a retake that ends at a root but fails the error test: usually its last
+            // stage lies across the surface (f discontinuous there); pull back instead
+            let m = self.last_stage_overshoot(sys, at.t_new, at.h);
+            if m.0 > 0.0 && m.0 < 0.5 * at.h {
+                run.pullbacks += 1;
+                run.forced = Some((at.h - m.0, None));
+                return;
+            }
+        }
+        if retake.is_none() {
+            run.forced = None;
+            run.cap = None;
+            self.h = h_rej;
+        }
+    }
+
     /// Non-finite trial: retry with a 4× smaller step, or fail after
     /// [`MAX_NONFINITE_RETRIES`] consecutive failures.
     fn retry_nonfinite(&mut self, run: &mut StepLoop, at: &Attempt) -> Result<(), SolverError> {
@@ -622,7 +638,6 @@ impl Dop853 {
         run.reject = true;
         run.forced = None;
         run.cap = None;
-        run.from_rejection = None;
         self.h = 0.25 * at.h;
         Ok(())
     }
@@ -651,11 +666,9 @@ impl Dop853 {
         h_next
     }
 
-    /// Accept the trial step: write (t, y), take the post-event derivative if the step ends at
-    /// a root, report the step's dense output to `on_step`, and make the end the current point
-    /// (FSAL). `event = (k, tentative)`: the step ends at the root of g_k, estimated in a
-    /// rejected trial if `tentative` (then it is reported as an event only if it reached the
-    /// surface: g_k changed sign, or the post-event probe bridges the rest).
+    /// Accept the trial step: write (t, y), report the step's dense output to `on_step`, take
+    /// the post-event derivative if the step ends at a root, and make the end the current
+    /// point (FSAL).
     #[allow(clippy::too_many_arguments)]
     fn accept<S: OdeSystem, F: FnMut(&DenseStep)>(
         &mut self,
@@ -665,7 +678,7 @@ impl Dop853 {
         at: &Attempt,
         err: f64,
         h_next: f64,
-        event: (Option<usize>, bool),
+        event_k: Option<usize>,
         n_ev: usize,
         on_step: &mut F,
     ) {
@@ -676,18 +689,6 @@ impl Dop853 {
             flush_tiny(&mut self.ynew, lim);
             flush_tiny(&mut self.k[12], lim);
         }
-        // post-event derivative from the new side of the switching surface
-        let (event_k, tentative) = event;
-        let (use_fpost, use_gpost) = match event_k {
-            Some(kk) if n_ev > 0 => self.post_event_derivative(sys, kk, t_new, h_next),
-            _ => (false, false),
-        };
-        let event_k = event_k.filter(|&kk| {
-            !tentative
-                || use_gpost
-                || self.g_new[kk] * self.g_old[kk] < 0.0
-                || self.g_new[kk] == 0.0
-        });
         y.copy_from_slice(&self.ynew);
         *t = t_new;
         {
@@ -706,6 +707,12 @@ impl Dop853 {
             on_step(&dense);
         }
         self.stats.rhs_evals += std::mem::take(&mut self.lazy.get_mut().rhs_evals);
+
+        // post-event derivative from the new side of the switching surface
+        let (use_fpost, use_gpost) = match event_k {
+            Some(kk) if n_ev > 0 => self.post_event_derivative(sys, kk, t_new, h_next),
+            _ => (false, false),
+        };
 
         std::mem::swap(&mut self.yold, &mut self.ynew);
         self.k.swap(0, 12);

@@ -1,26 +1,14 @@
 //! Event location: the scan of a trial step for sign changes of the event functions with the
 //! Illinois variant of regula falsi on the dense output, the check of the last stage argument
-//! `Y11`, the rejection of a trial (with the root estimate of a rejected step and the check of
-//! the retake up to it) and the post-event (new-side) derivative.
+//! `Y11`, the root estimate of a rejected step and the post-event (new-side) derivative.
 
 use super::dense::DenseStep;
-use super::dop853::{all_finite, Attempt, Controller, Dop853, StepEvents, StepLoop};
+use super::dop853::{all_finite, Attempt, Dop853, StepEvents, StepLoop};
 use super::tableau::B;
 use super::OdeSystem;
 
 /// Illinois iterations per event function (the bracket usually converges in < 15).
 const MAX_ROOT_ITER: usize = 100;
-
-/// Most consecutive steps retaken up to roots estimated in rejected trials that stop short of
-/// the surface (see [`Dop853::short_retake`]); the longest such chain in the four standard
-/// scenarios at rtol 1e-6 … 1e-12 (estimates converging onto a grazing root, |g| × 0.76 per
-/// step) has 160.
-const MAX_SHORT_RETAKES: u32 = 1000;
-
-/// Smallest relative change of g_k (see [`Dop853::short_retake`]) that counts as progress of
-/// a repeated retake; the retakes after trials several mesh periods long change it by 0 … 1e-2
-/// (median ≈ 1e-4 … 2e-3), those converging onto a root by ≈ 0.25 or more.
-const SHORT_RETAKE_PROGRESS: f64 = 1e-3;
 
 /// Event time tolerance: max(1e-12·(1+|t|), 4 ulp(t)).
 #[inline]
@@ -189,7 +177,6 @@ impl Dop853 {
                     run.cap = Some(h_next.min(at.h_ctrl));
                 }
                 run.forced = Some((tr - tc, Some(kk)));
-                run.from_rejection = None;
                 return StepEvents::Retake;
             }
         }
@@ -208,59 +195,10 @@ impl Dop853 {
                 // a pull-back within the event tolerance still ends "at" the root
                 let flag = if m_max <= tol { Some(k_max) } else { None };
                 run.forced = Some((h - m_max, flag));
-                run.from_rejection = None;
                 return StepEvents::Retake;
             }
         }
         StepEvents::Keep(event_k)
-    }
-
-    /// Rejected by the error test: retake up to the (linearly interpolated) root if an event
-    /// function changed sign in the step (the kink is the likely cause), pull back a retake
-    /// whose last stage lies across a surface, or else shrink the step by the controller.
-    pub(super) fn reject<S: OdeSystem>(
-        &mut self,
-        sys: &S,
-        run: &mut StepLoop,
-        at: &Attempt,
-        err: f64,
-        n_ev: usize,
-        ctl: &Controller,
-    ) {
-        self.stats.rejected += 1;
-        run.last_nonfinite = None;
-        run.reject = true;
-        let fac11 = err.powf(ctl.expo1);
-        let h_rej = at.h / ctl.facc1.min(fac11 / ctl.safe);
-        // a kink inside the step? retake up to the (linearly interpolated) root
-        let mut retake = None;
-        if n_ev > 0 {
-            retake = self.root_in_rejected_step(sys, at);
-            if let Some((t_root, kk)) = retake {
-                run.forced = Some((t_root - at.t_old, Some(kk)));
-                run.from_rejection = Some((kk, h_rej));
-                if run.cap.is_none() {
-                    run.cap = Some(at.h_ctrl);
-                }
-            }
-        }
-        if retake.is_none() && run.forced.is_some() && run.pullbacks < 3 {
-            // a retake that ends at a root but fails the error test: usually its last
-            // stage lies across the surface (f discontinuous there); pull back instead
-            let m = self.last_stage_overshoot(sys, at.t_new, at.h);
-            if m.0 > 0.0 && m.0 < 0.5 * at.h {
-                run.pullbacks += 1;
-                run.forced = Some((at.h - m.0, None));
-                run.from_rejection = None;
-                return;
-            }
-        }
-        if retake.is_none() {
-            run.forced = None;
-            run.cap = None;
-            run.from_rejection = None;
-            self.h = h_rej;
-        }
     }
 
     /// Earliest root in a trial step rejected by the error test, linearly interpolated
@@ -290,35 +228,6 @@ impl Dop853 {
             }
         }
         retake.map(|kk| (t_root, kk))
-    }
-
-    /// A step retaken up to the root of g_k estimated (linearly) in a rejected trial and kept
-    /// without a root found in it: whether the next step must start with the controller's
-    /// step after that rejection rather than the rejected trial's size, i.e. whether the
-    /// rejection's attribution to the kink is refuted. A retake that stops short of the
-    /// surface is normal once (the next trial refines the estimate); each further one in a row
-    /// must change g_k by more than [`SHORT_RETAKE_PROGRESS`] of its value (estimates
-    /// converging onto a grazing root shrink it by ≈ 25–45 % per step, a step moving off a
-    /// surface just crossed multiplies it). A retake that leaves g_k as it was, or the
-    /// [`MAX_SHORT_RETAKES`]-th in a row, means the trial ends were far off the solution, not
-    /// bent by a kink (a trial several mesh periods long, from Hairer's initial estimate or a
-    /// loose `max_step`): retried at the same size, each trial fails again and finds another
-    /// spurious root just ahead, one rejection per step without end.
-    pub(super) fn short_retake(&self, run: &mut StepLoop, kk: usize) -> bool {
-        let (go, gn) = (self.g_old[kk], self.g_new[kk]);
-        let count = run.short_retakes;
-        if go * gn <= 0.0 {
-            // reached (crossed or exactly at) the surface
-            run.short_retakes = 0;
-            return false;
-        }
-        let progress = (gn - go).abs() > SHORT_RETAKE_PROGRESS * go.abs();
-        if (count > 0 && !progress) || count + 1 >= MAX_SHORT_RETAKES {
-            run.short_retakes = 0;
-            return true;
-        }
-        run.short_retakes = count + 1;
-        false
     }
 
     /// A step that ends within the event tolerance in front of a surface, moving towards it,

@@ -83,16 +83,7 @@
 //!   the next, very short, step.
 //! * A trial step *rejected* by the error test whose `g` changed sign is usually rejected
 //!   because of the kink/jump; it is retaken up to the linearly interpolated root instead of
-//!   being shrunk by the controller (avoids the cascade of rejections in front of a jump),
-//!   and the step after it starts with the rejected size again. Such a retake counts as
-//!   ending at the root only if it reached the surface (`g_k` changed sign or the post-event
-//!   probe below bridges the rest); one that stopped short is refined by the next trial. A
-//!   second short retake in a row that changed `g_k` by less than 0.1 % (or the 1000th in a
-//!   row) refutes the kink: the trial ends were far off the solution (a trial several mesh
-//!   periods long, from `hinit` or a loose `max_step`), and the next step starts with the
-//!   controller's step after the rejection. (Before, such a trial failed again and again,
-//!   each time with a spurious root just ahead: 1.8 million rejections and events in 0.01 s
-//!   of the paper set with `max_step` = 10 mesh periods.)
+//!   being shrunk by the controller (avoids the cascade of rejections in front of a jump).
 //! * The step after an event starts with `min(h_trial, controller proposal of h_trial)`, where
 //!   `h_trial` is the step that was retaken (not the possibly tiny retaken step).
 //! * **Post-event derivative.** A step ending at a root normally ends on the old side, so the
@@ -105,10 +96,9 @@
 //!   replaced and FSAL stays exact. Either way `g` at the probe becomes the "current" `g`, so
 //!   the crossing is not detected a second time.
 //! * Every accepted step that ends at a located root reports `Some(k)` in [`DenseStep::event`]
-//!   and is counted in [`SolverStats::events`]; a retake that stopped short of a root
-//!   estimated in a rejected trial does not. If an estimate fell short by less than the
-//!   probe, a second, very short step refines it: the last flagged step of such a cluster
-//!   (within a few ns) is the accurate one.
+//!   and is counted in [`SolverStats::events`]. If a first estimate fell short (e.g. from a
+//!   rejected trial), a second, very short step refines it: the last flagged step of such a
+//!   cluster (within a few ns) is the accurate one.
 //!
 //! Only sign changes at step ends and at `Y11` are seen (an even number of crossings inside a
 //! step is missed): keep `max_step` below the shortest contact or free-flight duration. With
@@ -139,8 +129,7 @@
 //! * `dop853.rs`: [`Dop853`], whose `integrate` runs the phases trial step → error test →
 //!   event scan → accept / reject / retake;
 //! * `dense.rs`: the dense output [`DenseStep`] and its lazily computed extra stages;
-//! * `events.rs`: the event scan (Illinois regula falsi), the last-stage check, the rejection
-//!   of a trial (with the root estimate in it and the check of the retake up to it) and the
+//! * `events.rs`: the event scan (Illinois regula falsi), the last-stage check and the
 //!   post-event derivative;
 //! * `test_problems.rs`: problems with analytic solutions, shared by the unit tests and the
 //!   benchmarks ([`test_problems`]).

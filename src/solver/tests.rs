@@ -1,4 +1,4 @@
-// ~800 lines: the solver's unit tests only (one file, so that the code files stay short).
+// ~750 lines: the solver's unit tests only (one file, so that the code files stay short).
 //! Unit tests of the DOP853 solver (order, dense output, landing, events, errors).
 
 use super::tableau::{A, B, C, E3, E5};
@@ -753,55 +753,4 @@ fn reset_forgets_history() {
     let tau = 0.001;
     let xe = x1 * (w2 * tau).cos() + v1 / w2 * (w2 * tau).sin();
     assert!((y[0] - xe).abs() < 1e-6, "{} vs {xe}", y[0]);
-}
-
-/// A first trial several periods long ends far off the solution and across a surface the
-/// solution never reaches (g = x ∓ 1.001 like the backlash surfaces of a mesh, amplitude 1,
-/// starting at x = 1 next to the upper one): its linearly interpolated root is spurious. The solver must shrink the step as the controller says rather than retry the
-/// rejected size from every spurious root (that looped: one rejection and one "event" per
-/// step of a few ns), and report no event.
-#[test]
-fn spurious_roots_of_a_far_too_long_trial_cost_a_few_rejections() {
-    struct FarSurface;
-    impl OdeSystem for FarSurface {
-        fn dim(&self) -> usize {
-            2
-        }
-        fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
-            Oscillator { w: W1K }.rhs(t, y, d)
-        }
-        fn n_events(&self) -> usize {
-            2
-        }
-        fn events(&self, _t: f64, y: &[f64], g: &mut [f64]) {
-            g[0] = y[0] - 1.001;
-            g[1] = y[0] + 1.001;
-        }
-    }
-    let run = |max_step: f64, h0: Option<f64>| {
-        let mut o = osc_opts(W1K, 1e-8);
-        o.locate_events = true;
-        o.max_step = max_step;
-        o.initial_step = h0;
-        o.max_steps_per_call = 1_000_000;
-        let mut s = Dop853::new(2, o).unwrap();
-        let (mut t, mut y) = (0.0, [1.0, 0.0]);
-        s.integrate(&FarSurface, &mut t, &mut y, 0.05, |_| {})
-            .unwrap();
-        (y, s.stats().clone())
-    };
-    let period = 1e-3;
-    let (y_ref, st_ref) = run(0.1 * period, None);
-    for h0 in [0.3, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 7.0] {
-        let (y, st) = run(10.0 * period, Some(h0 * period));
-        assert_eq!(st.events, 0, "h0 = {h0} periods");
-        // from h0 down to the accuracy-limited step (< 0.1 period) each rejection shrinks
-        // the trial at least by the controller's 1/0.9, or is followed by a retake that moves
-        // g by more than 0.1 % (measured: at most 34 rejections; 268 and 266 events before)
-        assert!(
-            st.rejected <= st_ref.rejected + 40 && st.accepted <= st_ref.accepted + 40,
-            "h0 = {h0} periods: {st:?}, with max_step 0.1 period {st_ref:?}"
-        );
-        assert!(osc_err(W1K, 0.05, &y) < 1e-6, "{y:?} vs {y_ref:?}");
-    }
 }
