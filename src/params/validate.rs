@@ -186,7 +186,9 @@ ranges! {
     solver_rtol: 1e-14, 1e-2, "";
     solver_atol_angle_rad: > 0, INF, "rad";
     solver_atol_rate_rad_per_s: > 0, INF, "rad/s";
-    max_step_mesh_fraction: > 0, 10.0, "";
+    // above ≈ 1 a first trial step spans several mesh periods and DOP853's event logic retakes
+    // to false roots without end (spec §17.5); 0.5 is the largest value measured free of it
+    max_step_mesh_fraction: > 0, 0.5, "";
 }
 
 /// The range of `key`, from whichever table holds it.
@@ -373,5 +375,13 @@ mod tests {
         p.normal_module_mm = 0.0;
         let e = p.validate().unwrap_err().to_string();
         assert!(e.contains("(0, inf] mm"), "{e}");
+        // a loose step cap sets off an endless event storm (spec §17.5): refused
+        let mut p = Params::reference();
+        p.max_step_mesh_fraction = 2.0;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("max_step_mesh_fraction") && e.contains("0.5"),
+            "{e}"
+        );
     }
 }
