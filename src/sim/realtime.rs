@@ -306,7 +306,13 @@ impl Simulation {
                     break;
                 }
                 let theta = (tk - t) / (end - t);
-                let o = (t_s == tk || !lerp).then(|| {
+                // the interpolated online sample, if this step has both ends (always with
+                // `lerp`: both are set above)
+                let between = match (&fx.start_sample, &end_sample) {
+                    (Some(a), Some(b)) if lerp => Some(Sample::interpolate(a, b, theta, end - t)),
+                    _ => None,
+                };
+                let o = (t_s == tk || between.is_none()).then(|| {
                     rk4::hermite(
                         end - t,
                         theta,
@@ -328,14 +334,11 @@ impl Simulation {
                 }
                 if t_o == tk {
                     if let Some(om) = self.online.as_deref_mut() {
-                        let sample = match (&fx.start_sample, &end_sample, &o) {
-                            (Some(a), Some(b), _) if lerp => {
-                                Sample::interpolate(a, b, theta, end - t)
-                            }
-                            (_, _, Some(o)) => Sample::from_outputs(o, db_s, r_w),
-                            _ => unreachable!("a sample without outputs or ends"),
-                        };
-                        om.push(&sample);
+                        match (between, &o) {
+                            (Some(sample), _) => om.push(&sample),
+                            (None, Some(o)) => om.push(&Sample::from_outputs(o, db_s, r_w)),
+                            (None, None) => {}
+                        }
                     }
                 }
             }
