@@ -482,29 +482,49 @@ impl ParetoReport {
             "e_regen_kJ",
             "t_lash_s",
         ]);
-        let mut t = Table::with_headers(&names);
-        for f in &self.front {
-            let mut cells: Vec<Cell> = self
-                .space
-                .iter()
-                .map(|v| Cell::fixed(format!("{:.6}", f.variables[&v.key])))
-                .collect();
-            for (x, d) in [
-                (f.jerk_ratio, 4),
-                (f.arp_ratio, 4),
-                (f.e_lost_kj, 4),
-                (f.t_track_s, 4),
-                (f.objective, 4),
-                (f.metrics.jerk_peak_raw, 3),
-                (f.metrics.jerk_peak_filt, 3),
-                (f.metrics.arp_rms_long, 3),
-                (f.metrics.e_regen_kj, 4),
-                (f.metrics.t_lash, 5),
-            ] {
-                cells.push(Cell::fixed(format!("{x:.d$}")));
-            }
-            t.row(cells);
-        }
-        t
+        front_table(
+            &self.space,
+            &names,
+            self.front.iter().map(|f| {
+                (
+                    &f.variables,
+                    vec![
+                        (f.jerk_ratio, 4),
+                        (f.arp_ratio, 4),
+                        (f.e_lost_kj, 4),
+                        (f.t_track_s, 4),
+                        (f.objective, 4),
+                        (f.metrics.jerk_peak_raw, 3),
+                        (f.metrics.jerk_peak_filt, 3),
+                        (f.metrics.arp_rms_long, 3),
+                        (f.metrics.e_regen_kj, 4),
+                        (f.metrics.t_lash, 5),
+                    ],
+                )
+            }),
+        )
     }
+}
+
+/// A Pareto front as a table: one row per member, its decision variables (the columns of
+/// `space`, 6 decimals) then its values, each `(value, decimals)`, under `names` (the
+/// variables' keys then the value columns). The CSV of `pgep optimize --pareto` (plain and
+/// robust).
+pub(crate) fn front_table<'a>(
+    space: &[Var],
+    names: &[&str],
+    rows: impl Iterator<Item = (&'a BTreeMap<String, f64>, Vec<(f64, usize)>)>,
+) -> Table {
+    let mut t = Table::with_headers(names);
+    for (variables, values) in rows {
+        let mut cells: Vec<Cell> = space
+            .iter()
+            .map(|v| Cell::fixed(format!("{:.6}", variables[&v.key])))
+            .collect();
+        for (x, d) in values {
+            cells.push(Cell::fixed(format!("{x:.d$}")));
+        }
+        t.row(cells);
+    }
+    t
 }

@@ -4,10 +4,10 @@
 //! the conventional step with the fixed split, and the whole stop with the accurate integrator)
 //! and the NSGA-II front.
 
-use super::optimum_report::{changes, fmu_parameters, overrides, Changes};
+use super::optimum_report::{changes, fmu_parameters, front_table, overrides, Changes};
 use super::robust_problem::{stop_params, Corner, RobustMetrics, RobustProblem};
 use super::stop::{stop, StopMetrics};
-use super::table::{Cell, Table};
+use super::table::Table;
 use crate::metrics::{self, Metrics};
 use crate::optimize::ga::{self, GaSettings, GenerationRecord};
 use crate::optimize::nsga2::{self, Nsga2Settings};
@@ -518,27 +518,24 @@ impl RobustParetoReport {
             "e_regen_stop_kJ",
             "distance_m",
         ]);
-        let mut t = Table::with_headers(&names);
-        for f in &self.front {
-            let mut cells: Vec<Cell> = self
-                .space
-                .iter()
-                .map(|v| Cell::fixed(format!("{:.6}", f.variables[&v.key])))
-                .collect();
-            for (x, d) in [
-                (f.jerk_ratio, 4),
-                (f.arp_ratio, 4),
-                (f.e_stop_lost_kj, 3),
-                (f.t_track_s, 4),
-                (f.nominal_jerk_ratio, 4),
-                (f.nominal_arp_ratio, 4),
-                (f.stop.e_regen_stop_kj, 3),
-                (f.stop.distance_m, 3),
-            ] {
-                cells.push(Cell::fixed(format!("{x:.d$}")));
-            }
-            t.row(cells);
-        }
-        t
+        front_table(
+            &self.space,
+            &names,
+            self.front.iter().map(|f| {
+                (
+                    &f.variables,
+                    vec![
+                        (f.jerk_ratio, 4),
+                        (f.arp_ratio, 4),
+                        (f.e_stop_lost_kj, 3),
+                        (f.t_track_s, 4),
+                        (f.nominal_jerk_ratio, 4),
+                        (f.nominal_arp_ratio, 4),
+                        (f.stop.e_regen_stop_kj, 3),
+                        (f.stop.distance_m, 3),
+                    ],
+                )
+            }),
+        )
     }
 }
