@@ -183,46 +183,81 @@ pub fn contact_line_harmonics(
     (Harmonics { a, b }, mean)
 }
 
+/// Taylor coefficients of sin r / r in r², innermost (highest degree) first: the Horner order
+/// of [`sin_cos_cycles2`].
+const SIN_SERIES: [f64; 9] = [
+    1.0 / 355687428096000.0,
+    -1.0 / 1307674368000.0,
+    1.0 / 6227020800.0,
+    -1.0 / 39916800.0,
+    1.0 / 362880.0,
+    -1.0 / 5040.0,
+    1.0 / 120.0,
+    -1.0 / 6.0,
+    1.0,
+];
+
+/// Taylor coefficients of cos r in r², innermost (highest degree) first.
+const COS_SERIES: [f64; 9] = [
+    1.0 / 20922789888000.0,
+    -1.0 / 87178291200.0,
+    1.0 / 479001600.0,
+    -1.0 / 3628800.0,
+    1.0 / 40320.0,
+    -1.0 / 720.0,
+    1.0 / 24.0,
+    -0.5,
+    1.0,
+];
+
 /// sin and cos of 2π·x for x in cycles, to ~1 ulp, without a libm call: the argument is
 /// reduced exactly in cycles (x − round(4x)/4 ∈ [−1/8, 1/8]) and the Taylor series of degree
-/// 17/16 is summed (truncation < 1e-17 on |2πr| ≤ π/4). Deterministic and branch-light; used
-/// on the integrator's hot path for the mesh phase (§4.4).
+/// 17/16 is summed (truncation < 1e-17 on |2πr| ≤ π/4). Deterministic and branch-light.
 #[inline(always)]
 pub fn sin_cos_cycles(x: f64) -> (f64, f64) {
+    sin_cos_cycles2([x, 0.0])[0]
+}
+
+/// [`sin_cos_cycles`] of two arguments at once (the sun and ring mesh phases of §4.4, on the
+/// integrator's hot path): lane by lane the same operations, so each lane has the bits of the
+/// scalar function, written so that the compiler evaluates both series of both arguments in
+/// vector registers (the Horner chains are latency-bound; two lanes halve their instructions).
+#[inline(always)]
+pub fn sin_cos_cycles2(x: [f64; 2]) -> [(f64, f64); 2] {
     // round to nearest quarter cycle without libm: |x| is bounded (mesh cycles of one run)
-    let q4 = 4.0 * x;
-    let qi = if q4 >= 0.0 {
-        (q4 + 0.5) as i64
-    } else {
-        (q4 - 0.5) as i64
+    let qi = x.map(|x| {
+        let q4 = 4.0 * x;
+        if q4 >= 0.0 {
+            (q4 + 0.5) as i64
+        } else {
+            (q4 - 0.5) as i64
+        }
+    });
+    let r = [
+        2.0 * PI * (x[0] - qi[0] as f64 * 0.25),
+        2.0 * PI * (x[1] - qi[1] as f64 * 0.25),
+    ];
+    let r2 = [r[0] * r[0], r[1] * r[1]];
+    // Horner in r², lane-wise: acc = c_k + r² acc
+    let horner = |coef: &[f64; 9]| -> [f64; 2] {
+        let mut acc = [coef[0]; 2];
+        for &c in &coef[1..] {
+            acc = [c + r2[0] * acc[0], c + r2[1] * acc[1]];
+        }
+        acc
     };
-    let r = 2.0 * PI * (x - qi as f64 * 0.25);
-    let r2 = r * r;
-    // sin r = r (1 - r²/3! + r⁴/5! - ...), cos r = 1 - r²/2! + r⁴/4! - ...
-    let s = r
-        * (1.0
-            + r2 * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0
-                    + r2 * (-1.0 / 5040.0
-                        + r2 * (1.0 / 362880.0
-                            + r2 * (-1.0 / 39916800.0
-                                + r2 * (1.0 / 6227020800.0
-                                    + r2 * (-1.0 / 1307674368000.0
-                                        + r2 * (1.0 / 355687428096000.0)))))))));
-    let c = 1.0
-        + r2 * (-0.5
-            + r2 * (1.0 / 24.0
-                + r2 * (-1.0 / 720.0
-                    + r2 * (1.0 / 40320.0
-                        + r2 * (-1.0 / 3628800.0
-                            + r2 * (1.0 / 479001600.0
-                                + r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0))))))));
-    match qi.rem_euclid(4) {
+    let ps = horner(&SIN_SERIES);
+    let pc = horner(&COS_SERIES);
+    let quadrant = |qi: i64, s: f64, c: f64| match qi.rem_euclid(4) {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
         _ => (-c, s),
-    }
+    };
+    [
+        quadrant(qi[0], r[0] * ps[0], pc[0]),
+        quadrant(qi[1], r[1] * ps[1], pc[1]),
+    ]
 }
 
 /// Fractional part in [0, 1).
@@ -586,6 +621,59 @@ mod tests {
                 j + 1,
                 g.harmonics_rp
             );
+        }
+    }
+
+    /// The scalar series as first written (nested Horner, one argument): the two-lane form
+    /// must keep its bits (the trajectories' bits, issue 12).
+    fn sin_cos_nested(x: f64) -> (f64, f64) {
+        let q4 = 4.0 * x;
+        let qi = if q4 >= 0.0 {
+            (q4 + 0.5) as i64
+        } else {
+            (q4 - 0.5) as i64
+        };
+        let r = 2.0 * PI * (x - qi as f64 * 0.25);
+        let r2 = r * r;
+        let s = r
+            * (1.0
+                + r2 * (-1.0 / 6.0
+                    + r2 * (1.0 / 120.0
+                        + r2 * (-1.0 / 5040.0
+                            + r2 * (1.0 / 362880.0
+                                + r2 * (-1.0 / 39916800.0
+                                    + r2 * (1.0 / 6227020800.0
+                                        + r2 * (-1.0 / 1307674368000.0
+                                            + r2 * (1.0 / 355687428096000.0)))))))));
+        let c = 1.0
+            + r2 * (-0.5
+                + r2 * (1.0 / 24.0
+                    + r2 * (-1.0 / 720.0
+                        + r2 * (1.0 / 40320.0
+                            + r2 * (-1.0 / 3628800.0
+                                + r2 * (1.0 / 479001600.0
+                                    + r2 * (-1.0 / 87178291200.0
+                                        + r2 * (1.0 / 20922789888000.0))))))));
+        match qi.rem_euclid(4) {
+            0 => (s, c),
+            1 => (c, -s),
+            2 => (-s, -c),
+            _ => (-c, s),
+        }
+    }
+
+    #[test]
+    fn two_lane_sin_cos_has_the_bits_of_the_nested_series() {
+        let mut x = -1234.5678f64;
+        while x < 1234.5678 {
+            let y = 0.37 - 0.61 * x;
+            let [a, b] = sin_cos_cycles2([x, y]);
+            for (got, want) in [(a, sin_cos_nested(x)), (b, sin_cos_nested(y))] {
+                assert_eq!(got.0.to_bits(), want.0.to_bits(), "sin at {x}, {y}");
+                assert_eq!(got.1.to_bits(), want.1.to_bits(), "cos at {x}, {y}");
+            }
+            assert_eq!(sin_cos_cycles(x), sin_cos_nested(x));
+            x += 0.0123457;
         }
     }
 

@@ -132,9 +132,26 @@ impl Model {
         y: &[f64],
         dy: &mut [f64],
     ) -> Outputs {
-        let l = self.layout;
         let mut o = Outputs::default();
-        self.eval::<true>(run, t, t_branch, y, dy, &mut o);
+        self.outputs_into(run, t, t_branch, y, dy, &mut o);
+        o
+    }
+
+    /// [`Model::outputs_with`] written into `o` (reset first: the same contents), for a caller
+    /// that keeps one buffer instead of moving the ~0.5 kB struct every step.
+    #[inline]
+    pub fn outputs_into(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        y: &[f64],
+        dy: &mut [f64],
+        o: &mut Outputs,
+    ) {
+        let l = self.layout;
+        *o = Outputs::default();
+        self.eval::<true>(run, t, t_branch, y, dy, o);
         let nq = l.nq;
         let n = l.n;
         let r_w = self.vehicle.wheel_radius;
@@ -249,6 +266,5 @@ impl Model {
         o.n = n;
         o.work = y[l.work];
         o.j_body = self.j_body();
-        o
     }
 }

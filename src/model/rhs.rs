@@ -6,11 +6,11 @@
 //! inputs and the shaper's discrete state) that the simulation owns and hands in per segment.
 
 use super::friction::{directed, FrictionPoint, BODY, REFERENCE, WHEEL};
-use super::gear::sin_cos_cycles;
+use super::gear::sin_cos_cycles2;
 use super::layout::Layout;
 use super::outputs::Outputs;
 use super::run_state::RunState;
-use super::{Model, MAX_HARMONICS};
+use super::{Model, MAX_HARMONICS, MAX_PLANETS};
 use crate::shaper::Signals;
 use crate::solver::OdeSystem;
 use std::f64::consts::PI;
@@ -177,42 +177,62 @@ impl Model {
         let w_w = de_w + w_c * self.inv.i0;
 
         // mesh angles (§4.4): z_s (φ_s − φ_c) = z_s e_s + z_r φ_c; z_r (φ_c − φ_r)
-        let (ss, cs) =
-            sin_cos_cycles((self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI));
-        let (sr, cr) = sin_cos_cycles(self.gear.z_ring * (phi_c - phi_r) * (0.5 / PI));
+        let [(ss, cs), (sr, cr)] = sin_cos_cycles2([
+            (self.gear.z_sun * e_s + self.gear.z_ring * phi_c) * (0.5 / PI),
+            self.gear.z_ring * (phi_c - phi_r) * (0.5 / PI),
+        ]);
         let pw_s = Self::powers::<J>(cs, ss);
         let pw_r = Self::powers::<J>(cr, sr);
 
-        let mut sum_fs = 0.0;
-        let mut sum_fr = 0.0;
-        let mut sum_carrier = 0.0;
+        // the mesh forces of every planet (§4.1–§4.5), branch-free so that the compiler
+        // packs planets into vector lanes; the sums below run in planet order (the same bits
+        // as one loop)
         let (rbs, rbp, rbr) = (self.r_bs, self.r_bp, self.r_br);
-        for i in 0..n {
-            let e_p = q[Layout::EP + i];
-            let de_p = qd[Layout::EP + i];
+        let damp_always = !self.contact_only;
+        let mut fs = [0.0f64; MAX_PLANETS];
+        let mut fr = [0.0f64; MAX_PLANETS];
+        let mut ds = [0.0f64; MAX_PLANETS];
+        let mut dr = [0.0f64; MAX_PLANETS];
+        let mut kss = [0.0f64; MAX_PLANETS];
+        let mut krs = [0.0f64; MAX_PLANETS];
+        let planets = q[Layout::EP..Layout::EP + n]
+            .iter()
+            .zip(&qd[Layout::EP..Layout::EP + n])
+            .zip(self.pq_s[..n].iter().zip(&self.pq_r[..n]));
+        for (i, ((&e_p, &de_p), (pqs, pqr))) in planets.enumerate() {
             // deflections (§4.1)
             let d_s = rbs * e_s + rbp * e_p;
             let d_r = rbr * phi_r - rbp * e_p;
             let dd_s = rbs * de_s + rbp * de_p;
             let dd_r = rbr * w_r - rbp * de_p;
             // stiffness (§4.4): angle 2π(ξ) = θ − 2πγ
-            let k_s = self.k_sp * Self::stiffness_factor::<J>(&pw_s, &self.pq_s[i]);
-            let k_r = self.k_rp * Self::stiffness_factor::<J>(&pw_r, &self.pq_r[i]);
+            let k_s = self.k_sp * Self::stiffness_factor::<J>(&pw_s, pqs);
+            let k_r = self.k_rp * Self::stiffness_factor::<J>(&pw_r, pqr);
             // backlash (§4.2) and contact-only damping (§4.5)
             let (ks, in_s) = dead_zone(d_s, self.db_s);
             let (kr, in_r) = dead_zone(d_r, self.db_r);
-            let f_s = k_s * ks
-                + if in_s || !self.contact_only {
-                    self.c_sp * dd_s
-                } else {
-                    0.0
-                };
-            let f_r = k_r * kr
-                + if in_r || !self.contact_only {
-                    self.c_rp * dd_r
-                } else {
-                    0.0
-                };
+            let c_s = if in_s || damp_always {
+                self.c_sp * dd_s
+            } else {
+                0.0
+            };
+            let c_r = if in_r || damp_always {
+                self.c_rp * dd_r
+            } else {
+                0.0
+            };
+            fs[i] = k_s * ks + c_s;
+            fr[i] = k_r * kr + c_r;
+            ds[i] = d_s;
+            dr[i] = d_r;
+            kss[i] = k_s;
+            krs[i] = k_r;
+        }
+        let mut sum_fs = 0.0;
+        let mut sum_fr = 0.0;
+        let mut sum_carrier = 0.0;
+        for i in 0..n {
+            let (f_s, f_r) = (fs[i], fr[i]);
             sum_fs += f_s;
             sum_fr += f_r;
             sum_carrier += (rbs + rbp) * f_s + (rbr - rbp) * f_r;
@@ -221,12 +241,12 @@ impl Model {
             dy[nq + Layout::EP + i] = acc_p;
             if FULL {
                 out.acc_planet[i] = acc_p;
-                out.delta_s[i] = d_s;
-                out.delta_r[i] = d_r;
+                out.delta_s[i] = ds[i];
+                out.delta_r[i] = dr[i];
                 out.f_s[i] = f_s;
                 out.f_r[i] = f_r;
-                out.k_s[i] = k_s;
-                out.k_r[i] = k_r;
+                out.k_s[i] = kss[i];
+                out.k_r[i] = krs[i];
             }
         }
 

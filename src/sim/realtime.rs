@@ -138,6 +138,11 @@ pub const FLUSH_BELOW: f64 = 1e-100;
 /// whether any changed.
 #[inline]
 fn flush_tiny(v: &mut [f64]) -> bool {
+    // a branch-free scan first (vectorised; nothing to flush on every moving step)
+    let tiny = |x: f64| (x.abs() < FLUSH_BELOW) & (x != 0.0);
+    if !v.iter().fold(false, |any, &x| any | tiny(x)) {
+        return false;
+    }
     let mut changed = false;
     for x in v.iter_mut() {
         if x.abs() < FLUSH_BELOW && *x != 0.0 {
@@ -184,6 +189,8 @@ impl Simulation {
         let mut y1 = [0.0f64; 64];
         let mut f1 = [0.0f64; 64];
         let mut ys = [0.0f64; 64];
+        // the outputs at the last step's end (valid while `have_end`), one buffer for the run
+        let mut end_buf = Outputs::default();
         // online metrics (§19): a grid sample at the current point not yet taken (t = 0)
         if let Some(om) = self.online.as_deref_mut() {
             om.align(self.t);
@@ -267,15 +274,19 @@ impl Simulation {
             // grid sample at the step's end (taken below if nothing discontinuous happens)
             let end_due = self.online.is_some() && on_grid(end, GRID_DT)
                 || dt.is_some_and(|d| on_grid(end, d));
-            let end_outputs = if lerp || end_due {
-                Some(
-                    self.model
-                        .outputs_with(&run, end, seg.t_branch, &y1[..dim], &mut f1[..dim]),
-                )
+            let have_end = lerp || end_due;
+            if have_end {
+                self.model.outputs_into(
+                    &run,
+                    end,
+                    seg.t_branch,
+                    &y1[..dim],
+                    &mut f1[..dim],
+                    &mut end_buf,
+                );
             } else {
                 seg.rhs(end, &y1[..dim], &mut f1[..dim]);
-                None
-            };
+            }
             fx.rk.rhs_evals += 1;
             steps += 1;
             if !y1[..dim].iter().all(|v| v.is_finite()) {
@@ -284,10 +295,7 @@ impl Simulation {
                      smaller realtime_step or the accurate integrator"
                 )));
             }
-            let end_sample = match (lerp, &end_outputs) {
-                (true, Some(o)) => Some(Sample::from_outputs(o, db_s, r_w)),
-                _ => None,
-            };
+            let end_sample = (lerp && have_end).then(|| Sample::from_outputs(&end_buf, db_s, r_w));
             // the grid points strictly inside the step (the samples of `dt` and those of the
             // online metrics, each evaluated once) from the cubic Hermite interpolant; with a
             // step longer than the metric grid the online samples are interpolated linearly
@@ -364,8 +372,8 @@ impl Simulation {
             let continuous = fx.f_valid && !flushed;
             fx.start_sample = if continuous { end_sample } else { None };
             // a grid point at the step's end: right-continuous, evaluated once for both grids
-            let pre = end_outputs.filter(|_| continuous);
-            self.sample_at_point(dt, &mut k_next, pre.as_ref(), sink);
+            let pre = (have_end && continuous).then_some(&end_buf);
+            self.sample_at_point(dt, &mut k_next, pre, sink);
         }
         Ok(())
     }
