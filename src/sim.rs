@@ -512,6 +512,8 @@ impl Simulation {
             };
             let model = &self.model;
             let mut ybuf = [0.0f64; 64];
+            // one outputs buffer for every grid sample of the call (no ~0.5 kB move per sample)
+            let mut obuf = Outputs::default();
             let dim = model.layout.dim;
             let mut t = self.t;
             // the first accepted step end at which a condition fires: (t, y, condition index)
@@ -563,16 +565,17 @@ impl Simulation {
                         (Some(a), Some(b)) => a.min(b),
                     };
                     dense.eval(tk, &mut ybuf[..dim]);
-                    let o = model.outputs_at(&run, tk, &ybuf[..dim]);
+                    model.outputs_at_into(&run, tk, &ybuf[..dim], &mut obuf);
+                    let o = &obuf;
                     if t_s == Some(tk) {
-                        sink(&o);
+                        sink(o);
                         if let Some(k) = k_next.as_mut() {
                             *k += 1;
                         }
                     }
                     if let (Some(om), true) = (online.as_deref_mut(), t_o == Some(tk)) {
                         om.push(&Sample::from_outputs(
-                            &o,
+                            o,
                             model.db_s,
                             model.vehicle.wheel_radius,
                         ));

@@ -114,10 +114,19 @@ pub struct Outputs {
 impl Model {
     /// Outputs at (t, y) under the runtime state `run`, with right-continuous inputs.
     pub fn outputs_at(&self, run: &RunState, t: f64, y: &[f64]) -> Outputs {
+        let mut o = Outputs::default();
+        self.outputs_at_into(run, t, y, &mut o);
+        o
+    }
+
+    /// [`Model::outputs_at`] written into `o` (the same contents), for a sampling loop that
+    /// keeps one buffer.
+    #[inline]
+    pub fn outputs_at_into(&self, run: &RunState, t: f64, y: &[f64], o: &mut Outputs) {
         let mut dy = [0.0f64; 64];
         // right-continuous branch: a time just after t selects the post-breakpoint formula
         let t_branch = t + 1e-12 * (1.0 + t.abs());
-        self.outputs_with(run, t, t_branch, y, &mut dy[..self.layout.dim])
+        self.outputs_into(run, t, t_branch, y, &mut dy[..self.layout.dim], o);
     }
 
     /// Outputs at (t, y) under `run` with the piecewise inputs' branch of `t_branch` (as

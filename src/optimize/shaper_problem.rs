@@ -187,7 +187,11 @@ impl ShaperProblem {
     /// whole 1e-5 s record from t = 0, MD part included, as [`full_run`] gives them; tested in
     /// tests/core_optimize.rs).
     pub fn run_params(&self, p: &Params) -> Result<Metrics, SimError> {
-        let mut sim = self.candidate_sim(p)?;
+        self.run_sim(self.candidate_sim(p)?, p)
+    }
+
+    /// [`ShaperProblem::run_params`] on the candidate simulation `sim` of `p`.
+    fn run_sim(&self, mut sim: Simulation, p: &Params) -> Result<Metrics, SimError> {
         let n = ((p.sim_end_s - self.md.t) / METRIC_DT) as usize + 2;
         let db_s = sim.model().db_s;
         let mut acc = Accumulator::new(p, METRIC_DT, self.md_samples.len() + n);
@@ -215,9 +219,14 @@ impl ShaperProblem {
 
     /// Constraint violation of the parameters before running: cubic envelope and monotonicity.
     pub fn static_violation(p: &Params) -> f64 {
-        let Ok(model) = Model::new(p) else {
-            return 1e3;
-        };
+        match Model::new(p) {
+            Ok(model) => Self::model_violation(&model, p),
+            Err(_) => 1e3,
+        }
+    }
+
+    /// [`ShaperProblem::static_violation`] of `p` from its model.
+    fn model_violation(model: &Model, p: &Params) -> f64 {
         let mut v = 0.0;
         if let Some(c) = model.shaper.cubic() {
             let omega_s = model.omega_wheel0 * model.i_tot;
@@ -301,9 +310,13 @@ impl Problem for ShaperProblem {
         let Ok(p) = self.params_for(x) else {
             return (self.failed(), None);
         };
-        let sv = Self::static_violation(&p);
-        match self.run_params(&p) {
-            Ok(m) => {
+        // one model per candidate: the static violation reads the simulation's
+        let run = self.candidate_sim(&p).and_then(|sim| {
+            let sv = Self::model_violation(sim.model(), &p);
+            self.run_sim(sim, &p).map(|m| (sv, m))
+        });
+        match run {
+            Ok((sv, m)) => {
                 let mut e = self.score(&p, &m);
                 e.violation += sv;
                 (e, Some(m))
