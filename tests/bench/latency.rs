@@ -7,7 +7,7 @@
 //! The fastest of 3 passes per step (the passes rewind with fmi2SetFMUstate; the same inputs
 //! give the same bits, so every pass drives the same trajectory), as p50/p99/p99.9/max, and the
 //! real-time factor: simulated seconds per CPU second of the fastest pass (the thread's CPU
-//! time, /proc/thread-self/schedstat, over the steps and the controller).
+//! time, clock_gettime(CLOCK_THREAD_CPUTIME_ID), over the steps and the controller).
 //!
 //!     cargo bench --bench latency              # everything (≈ 6 min on one core)
 //!     cargo bench --bench latency -- quick     # 20 s stop-and-go, 60 s of UDDS
@@ -96,13 +96,24 @@ impl CFmu {
     }
 }
 
-/// CPU time of the calling thread [s] (Linux: the first field of /proc/thread-self/schedstat,
-/// ns on the CPU); NaN where it cannot be read.
+/// CPU time of the calling thread [s]: POSIX `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, to the
+/// ns; NaN where it cannot be read. (The first field of /proc/thread-self/schedstat, used
+/// before, is only brought up to date at the scheduler's ticks while the thread runs: it
+/// lagged by up to one tick, 4 ms, which quantised the factor of the 1 s rows, e.g. to
+/// 1 s / 20 ms = 50.0.)
 fn thread_cpu_time() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(f64::NAN, |ns| 1e-9 * ns)
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec into the valid `ts`
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64;
+        }
+    }
+    f64::NAN
 }
 
 impl Drop for CFmu {
