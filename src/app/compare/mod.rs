@@ -450,3 +450,33 @@ pub fn optimum_name(r: &OptimumReport) -> String {
         vars.join(", ")
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `pgep compare` re-runs an optimum from its report's overrides: they must read back with
+    /// the bits that were written. Numbers of scripts/results/standard_scenario.json and of
+    /// GA reports that serde_json's fast float parser (without its `float_roundtrip` feature,
+    /// Cargo.toml) returned 1 ulp off: 161 of the 2108 numbers of the result files.
+    #[test]
+    fn report_numbers_read_back_bit_exactly() {
+        for s in [
+            "13.518799881856445",
+            "0.11009647788624763",
+            "0.13362141641278955",
+        ] {
+            let v: serde_json::Value = serde_json::from_str(s).unwrap();
+            let exact: f64 = s.parse().unwrap();
+            assert_eq!(v.as_f64().map(f64::to_bits), Some(exact.to_bits()), "{s}");
+        }
+        // through the report path: an override written and read back sets the same bits
+        let text = r#"{"ts_delta_t_s": 0.11009647788624763}"#;
+        let ov: std::collections::BTreeMap<String, serde_json::Value> =
+            serde_json::from_str(text).unwrap();
+        let tv: toml::Value = serde_json::from_value(ov["ts_delta_t_s"].clone()).unwrap();
+        let mut p = Params::reference();
+        p.set("ts_delta_t_s", tv).unwrap();
+        assert_eq!(p.ts_delta_t_s.to_bits(), 0.11009647788624763f64.to_bits());
+    }
+}
