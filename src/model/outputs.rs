@@ -130,24 +130,10 @@ impl Model {
     }
 
     /// Outputs at (t, y) under `run` with the piecewise inputs' branch of `t_branch` (as
-    /// [`Model::eval`]), and the right-hand side f(t, y) written into `dy` (the same bits as
-    /// an evaluation without the outputs): one evaluation serves an integrator's derivative
-    /// and a sample at the same point.
-    pub fn outputs_with(
-        &self,
-        run: &RunState,
-        t: f64,
-        t_branch: f64,
-        y: &[f64],
-        dy: &mut [f64],
-    ) -> Outputs {
-        let mut o = Outputs::default();
-        self.outputs_into(run, t, t_branch, y, dy, &mut o);
-        o
-    }
-
-    /// [`Model::outputs_with`] written into `o` (reset first: the same contents), for a caller
-    /// that keeps one buffer instead of moving the ~0.5 kB struct every step.
+    /// [`Model::eval`]) written into `o` (reset first), and the right-hand side f(t, y) into
+    /// `dy` (the same bits as an evaluation without the outputs): one evaluation serves an
+    /// integrator's derivative and a sample at the same point, and a caller keeps one buffer
+    /// instead of moving the ~0.5 kB struct every step.
     #[inline]
     pub fn outputs_into(
         &self,

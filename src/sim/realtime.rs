@@ -254,18 +254,24 @@ impl Simulation {
                 if lerp {
                     // one evaluation: the derivative and the start sample (right-continuous:
                     // the segment's branch is the one after t)
-                    let o = self
-                        .model
-                        .outputs_with(&run, t, seg.t_branch, &self.y, &mut fx.f);
-                    fx.start_sample = Some(Sample::from_outputs(&o, db_s, r_w));
+                    // (the end buffer is free until this step's end evaluation)
+                    self.model.outputs_into(
+                        &run,
+                        t,
+                        seg.t_branch,
+                        &self.y,
+                        &mut fx.f,
+                        &mut end_buf,
+                    );
+                    fx.start_sample = Some(Sample::from_outputs(&end_buf, db_s, r_w));
                 } else {
                     seg.rhs(t, &self.y, &mut fx.f);
                 }
                 fx.rk.rhs_evals += 1;
             }
             if lerp && fx.start_sample.is_none() {
-                let o = self.model.outputs_at(&run, t, &self.y);
-                fx.start_sample = Some(Sample::from_outputs(&o, db_s, r_w));
+                self.model.outputs_at_into(&run, t, &self.y, &mut end_buf);
+                fx.start_sample = Some(Sample::from_outputs(&end_buf, db_s, r_w));
             }
             fx.rk
                 .advance(&seg, t, &self.y, &fx.f, end - t, &mut y1[..dim]);
