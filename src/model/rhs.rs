@@ -184,9 +184,9 @@ impl Model {
         let pw_s = Self::powers::<J>(cs, ss);
         let pw_r = Self::powers::<J>(cr, sr);
 
-        // the mesh forces of every planet (§4.1–§4.5), branch-free so that the compiler
-        // packs planets into vector lanes; the sums below run in planet order (the same bits
-        // as one loop)
+        // the mesh forces of every planet (§4.1–§4.5) first, with selects for the damping
+        // switch, then the sums in planet order (the same operations in the same order as one
+        // loop, so the same bits)
         let (rbs, rbp, rbr) = (self.r_bs, self.r_bp, self.r_br);
         let damp_always = !self.contact_only;
         let mut fs = [0.0f64; MAX_PLANETS];

@@ -301,7 +301,8 @@ impl Simulation {
                      smaller realtime_step or the accurate integrator"
                 )));
             }
-            let end_sample = (lerp && have_end).then(|| Sample::from_outputs(&end_buf, db_s, r_w));
+            // (`lerp` implies `have_end`)
+            let end_sample = lerp.then(|| Sample::from_outputs(&end_buf, db_s, r_w));
             // the grid points strictly inside the step (the samples of `dt` and those of the
             // online metrics, each evaluated once) from the cubic Hermite interpolant; with a
             // step longer than the metric grid the online samples are interpolated linearly
