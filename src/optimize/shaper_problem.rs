@@ -217,16 +217,9 @@ impl ShaperProblem {
         Ok(sim)
     }
 
-    /// Constraint violation of the parameters before running: cubic envelope and monotonicity.
-    pub fn static_violation(p: &Params) -> f64 {
-        match Model::new(p) {
-            Ok(model) => Self::model_violation(&model, p),
-            Err(_) => 1e3,
-        }
-    }
-
-    /// [`ShaperProblem::static_violation`] of `p` from its model.
-    fn model_violation(model: &Model, p: &Params) -> f64 {
+    /// Constraint violation of the parameters `p` before running, from their model: cubic
+    /// envelope and monotonicity.
+    pub fn static_violation(model: &Model, p: &Params) -> f64 {
         let mut v = 0.0;
         if let Some(c) = model.shaper.cubic() {
             let omega_s = model.omega_wheel0 * model.i_tot;
@@ -312,7 +305,7 @@ impl Problem for ShaperProblem {
         };
         // one model per candidate: the static violation reads the simulation's
         let run = self.candidate_sim(&p).and_then(|sim| {
-            let sv = Self::model_violation(sim.model(), &p);
+            let sv = Self::static_violation(sim.model(), &p);
             self.run_sim(sim, &p).map(|m| (sv, m))
         });
         match run {

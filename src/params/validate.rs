@@ -357,28 +357,26 @@ mod tests {
 
     #[test]
     fn messages_name_key_value_unit_and_range() {
-        let mut p = Params::reference();
-        p.vehicle_mass_kg = 1e30;
-        let e = p.validate().unwrap_err().to_string();
+        // the message of the reference set with one change
+        let refused = |change: &dyn Fn(&mut Params)| {
+            let mut p = Params::reference();
+            change(&mut p);
+            p.validate().unwrap_err().to_string()
+        };
+        let e = refused(&|p| p.vehicle_mass_kg = 1e30);
         assert!(
             e.contains("vehicle_mass_kg") && e.contains("1e30 kg") && e.contains("100..100000 kg"),
             "{e}"
         );
-        let mut p = Params::reference();
-        p.md_motor_torque_Nm = 300.0;
-        let e = p.validate().unwrap_err().to_string();
+        let e = refused(&|p| p.md_motor_torque_Nm = 300.0);
         assert!(
             e.contains("md_motor_torque_Nm") && e.contains("envelope"),
             "{e}"
         );
-        let mut p = Params::reference();
-        p.normal_module_mm = 0.0;
-        let e = p.validate().unwrap_err().to_string();
+        let e = refused(&|p| p.normal_module_mm = 0.0);
         assert!(e.contains("(0, inf] mm"), "{e}");
         // a loose step cap sets off an endless event storm (spec §17.5): refused
-        let mut p = Params::reference();
-        p.max_step_mesh_fraction = 2.0;
-        let e = p.validate().unwrap_err().to_string();
+        let e = refused(&|p| p.max_step_mesh_fraction = 2.0);
         assert!(
             e.contains("max_step_mesh_fraction") && e.contains("0.5"),
             "{e}"
