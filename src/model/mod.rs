@@ -482,4 +482,70 @@ mod tests {
         let v = y[m.layout.rate(Layout::PC)] / m.i0 * 0.289;
         assert!((v - 80.0 / 3.6).abs() < 1e-12);
     }
+
+    /// §18.2: the driver mode's shared left/right evaluation at a step's end has the bits of
+    /// two separate evaluations, on every branch: the internal brake ramp's breakpoints t0 and
+    /// t0 + ramp, a blend's start and end, an outside brake pedal, for every shaper with a
+    /// blend, the rate limit and none.
+    #[test]
+    fn driver_command_limits_have_the_bits_of_two_evaluations() {
+        use crate::inputs::Ramp;
+        use crate::params::ShaperKind;
+        use driver::DriverState;
+        let mut checked = 0;
+        for shaper in [
+            ShaperKind::Tsrbm,
+            ShaperKind::InputShaped,
+            ShaperKind::RateLimit,
+            ShaperKind::Conventional,
+        ] {
+            for outside_brake in [false, true] {
+                let mut p = Params::reference();
+                p.driver_input = true;
+                p.shaper = shaper;
+                let m = Model::new(&p).unwrap();
+                let mut run = RunState::initial(&m);
+                run.inputs.accel_pedal = Some(Ramp::constant(0.2));
+                if outside_brake {
+                    run.inputs.brake_pedal = Some(Ramp {
+                        t_ref: 0.2,
+                        value: 0.1,
+                        rate: 2.0,
+                    });
+                }
+                // a transition armed at t_a = 0.25 s from 30 N·m
+                let t_arm = 0.25;
+                let mut st = DriverState::initial(40.0);
+                st.last_cmd = 30.0;
+                st.rearm(t_arm);
+                run.driver = Some(st);
+                let blend_end = t_arm + m.driver.as_ref().unwrap().blend.duration();
+                let (t0, ramp) = (m.vehicle.t0, m.vehicle.ramp);
+                let mut y = m.initial_state();
+                let mut times = vec![t0, t0 + ramp, t_arm, blend_end];
+                times.extend((0..400).map(|k| 0.15 + 1e-3 * k as f64));
+                for t in times {
+                    let eps = 1e-12 * (1.0 + t.abs());
+                    for (t, eps) in [(t, eps), (t + 0.5 * eps, eps), (t - 0.5 * eps, eps)] {
+                        // a state that moves with t (the motor speed reaches the envelope's
+                        // and the fade's branches)
+                        y[Layout::ES] = 1e-6 * t;
+                        let w = m.omega_wheel0 * (1.0 - t);
+                        y[m.layout.rate(Layout::PC)] = w * m.i0;
+                        let (cmd_left, dem_right) =
+                            m.driver_command_limits(&run, t, t - eps, t + eps, &y);
+                        let cmd_at = m.driver_command_at(&run, t, t - eps, &y).0;
+                        let dem_at = m.driver_command_at(&run, t, t + eps, &y).1;
+                        assert_eq!(
+                            (cmd_left.to_bits(), dem_right.to_bits()),
+                            (cmd_at.to_bits(), dem_at.to_bits()),
+                            "{shaper:?}, outside brake {outside_brake}, t = {t}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 4 * 2 * 404 * 3);
+    }
 }

@@ -10,6 +10,7 @@ use super::gear::sin_cos_cycles2;
 use super::layout::Layout;
 use super::outputs::Outputs;
 use super::run_state::RunState;
+use super::vehicle::Braking;
 use super::{Model, MAX_HARMONICS, MAX_PLANETS};
 use crate::shaper::Signals;
 use crate::solver::OdeSystem;
@@ -58,6 +59,52 @@ impl Model {
             .vehicle
             .braking(t, t_branch, w_s, run.inputs.brake_pedal.as_ref());
         let dem = self.driver_demand(run, t, w_s, &b);
+        (
+            self.driver_command_of(run, t, t_branch, w_s, &b, dem),
+            dem.0,
+        )
+    }
+
+    /// The left limit of the driver mode's motor command (branch `t_left`) and the right limit
+    /// of its demand (branch `t_right`) at (t, y) (§18.2): the same bits as
+    /// `driver_command_at(run, t, t_left, y).0` and `driver_command_at(run, t, t_right, y).1`.
+    /// The braking quantities and the demand read the branch only through the severity's
+    /// ([`Vehicle::same_severity_branch`]); where both branches select the same formula they
+    /// are evaluated once (one evaluation instead of two at every fixed step's end).
+    pub fn driver_command_limits(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_left: f64,
+        t_right: f64,
+        y: &[f64],
+    ) -> (f64, f64) {
+        let w_s = self.motor_speed(y);
+        let pedal = run.inputs.brake_pedal.as_ref();
+        let b_right = self.vehicle.braking(t, t_right, w_s, pedal);
+        let dem_right = self.driver_demand(run, t, w_s, &b_right);
+        let (b_left, dem_left) = if self.vehicle.same_severity_branch(t_left, t_right, pedal) {
+            (b_right, dem_right)
+        } else {
+            let b = self.vehicle.braking(t, t_left, w_s, pedal);
+            (b, self.driver_demand(run, t, w_s, &b))
+        };
+        let cmd_left = self.driver_command_of(run, t, t_left, w_s, &b_left, dem_left);
+        (cmd_left, dem_right.0)
+    }
+
+    /// The motor command (shaper and envelope, before the lag) from the braking quantities `b`
+    /// and the driver's demand `dem` at motor speed `w_s`, branch `t_branch` (§18).
+    #[inline(always)]
+    fn driver_command_of(
+        &self,
+        run: &RunState,
+        t: f64,
+        t_branch: f64,
+        w_s: f64,
+        b: &Braking,
+        dem: (f64, f64),
+    ) -> f64 {
         let raw = match (&self.driver, &run.driver) {
             // the demand evaluated once for the command and the return value (the same bits as
             // `motor_command`, which evaluates it again inside)
@@ -65,9 +112,9 @@ impl Model {
                 d.command(st, &self.shaper, run.shaper.as_ref(), t, t_branch, dem)
             }
             (Some(_), None) => dem,
-            (None, _) => return (self.motor_command(run, t, t_branch, w_s, &b).0, dem.0),
+            (None, _) => return self.motor_command(run, t, t_branch, w_s, b).0,
         };
-        (self.envelope(raw, w_s, &b).0, dem.0)
+        self.envelope(raw, w_s, b).0
     }
 
     /// Event value of the driver mode's demand reversal at (t, y) (§18.2; 1 without the

@@ -203,6 +203,17 @@ impl Vehicle {
         }
     }
 
+    /// Whether [`Vehicle::severity`] selects the same formula at the branches `t_a` and `t_b`
+    /// (an outside pedal has one; the internal ramp compares the branch with t0 and t0 + ramp,
+    /// exactly as `severity` does): then it, and everything computed from it, has the same
+    /// bits at both.
+    #[inline(always)]
+    pub fn same_severity_branch(&self, t_a: f64, t_b: f64, pedal: Option<&Ramp>) -> bool {
+        pedal.is_some()
+            || ((t_a < self.t0) == (t_b < self.t0)
+                && (t_a < self.t0 + self.ramp) == (t_b < self.t0 + self.ramp))
+    }
+
     /// Motor regenerative torque limit magnitude at motor speed ω_s: min(T_gen, P/|ω_s|) [N·m].
     #[inline(always)]
     pub fn regen_limit(&self, omega_sun: f64) -> f64 {

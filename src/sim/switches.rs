@@ -113,14 +113,19 @@ impl Simulation {
         };
         let t = self.t;
         let eps = 1e-12 * (1.0 + t.abs());
-        if at_end {
-            // the left limit of the command at the end of the segment just integrated
-            st.last_cmd = self
-                .model
-                .driver_command_at(&self.run, t, t - eps, &self.y)
-                .0;
-        }
-        let (_, dem) = self.model.driver_command_at(&self.run, t, t + eps, &self.y);
+        // the demand's right limit; at a segment's end also the command's left limit (the
+        // segment just integrated), both from one evaluation where the branches agree
+        let dem = if at_end {
+            let (cmd_left, dem) =
+                self.model
+                    .driver_command_limits(&self.run, t, t - eps, t + eps, &self.y);
+            st.last_cmd = cmd_left;
+            dem
+        } else {
+            self.model
+                .driver_command_at(&self.run, t, t + eps, &self.y)
+                .1
+        };
         let mut changed = false;
         if st.reversal_value(dem) < 0.0 || flagged && st.side * dem <= REVERSAL_BAND_NM {
             st.rearm(t);
