@@ -339,6 +339,19 @@ impl Simulation {
         s
     }
 
+    /// Switches DOP853's error census on (empty) or off: which state component sets each trial
+    /// step's error estimate, and how many steps the step cap sets (a diagnostic; the same
+    /// trajectory either way; [`crate::solver::ErrorCensus`]). Not used by the fixed-step
+    /// integrators; a tolerance change ([`Simulation::set_tolerance`]) keeps it.
+    pub fn set_error_census(&mut self, on: bool) {
+        self.solver.set_error_census(on);
+    }
+
+    /// DOP853's error census since it was switched on; `None` when off.
+    pub fn error_census(&self) -> Option<&crate::solver::ErrorCensus> {
+        self.solver.error_census()
+    }
+
     /// The fixed step of the `realtime`/`vehicle` integrator [s] (§20); `None` with DOP853.
     pub fn fixed_step(&self) -> Option<f64> {
         self.fixed.as_ref().map(|f| f.h)
@@ -354,9 +367,13 @@ impl Simulation {
         };
         let opts = Self::options(&self.model, &s, self.f_cap)?;
         let state = self.solver.save_state();
+        let census = self.solver.error_census().cloned();
         self.solver = Dop853::new(self.model.layout.dim, opts)?;
         self.solver.set_controller(Self::controller())?;
         self.solver.restore_state(&state)?;
+        if let Some(c) = census {
+            self.solver.resume_error_census(c);
+        }
         self.settings = s;
         Ok(())
     }

@@ -20,6 +20,7 @@ use crate::optimize::shaper_problem::{default_space, Objectives, ShaperProblem};
 use crate::optimize::Problem;
 use crate::params::{Params, ShaperKind};
 use crate::sim::{SimError, Simulation, SolverSettings};
+use crate::solver::ErrorCensus;
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -59,6 +60,36 @@ pub struct Run {
     pub wall_ms_per_s: f64,
     /// J of each [`candidates`] point, screened as the GA does (from the MD snapshot).
     pub j: Vec<f64>,
+    /// Accepted and rejected steps of the full run.
+    pub steps: (u64, u64),
+    /// What set the full run's steps: the integrator's error census, with the state
+    /// components' names ([`crate::model::Layout::component_name`]).
+    pub census: ErrorCensus,
+    /// The name of every state component (index = component).
+    pub names: Vec<String>,
+}
+
+impl Run {
+    /// The group of state components (a name with its planet number dropped: `d/dt e_p*`)
+    /// that dominates the error estimate of the most trial steps, and its share of them [%].
+    pub fn limiting_group(&self) -> (String, f64) {
+        let mut groups: Vec<(String, u64)> = Vec::new();
+        for (name, &c) in self.names.iter().zip(&self.census.limiting) {
+            let g = match name.trim_end_matches(|ch: char| ch.is_ascii_digit()) {
+                stem if stem.len() < name.len() => format!("{stem}*"),
+                _ => name.clone(),
+            };
+            match groups.iter_mut().find(|(n, _)| *n == g) {
+                Some((_, total)) => *total += c,
+                None => groups.push((g, c)),
+            }
+        }
+        let (g, c) = groups
+            .into_iter()
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))
+            .unwrap_or_default();
+        (g, 100.0 * c as f64 / self.census.trials.max(1) as f64)
+    }
 }
 
 /// The GA candidates whose J the study follows (TSRBM, Hermite form: Δt [s], u0, u1): the
@@ -82,6 +113,7 @@ pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
     let settings = SolverSettings::with_rtol(base, rtol);
     let start = Instant::now();
     let mut sim = Simulation::offline(base, settings)?;
+    sim.set_error_census(true);
     let rec = sim.run_sampled(base.sim_end_s, GRID)?;
     let m = metrics::compute(&rec, GRID, base, sim.model().db_s);
     let wall = start.elapsed().as_secs_f64();
@@ -98,11 +130,16 @@ pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
         .iter()
         .map(|x| problem.evaluate(x).0.f[0])
         .collect();
+    let stats = sim.stats();
+    let layout = sim.model().layout;
     Ok(Run {
         metrics: m,
-        rhs_per_s: sim.stats().rhs_evals as f64 / base.sim_end_s,
+        rhs_per_s: stats.rhs_evals as f64 / base.sim_end_s,
         wall_ms_per_s: 1e3 * wall / base.sim_end_s,
         j,
+        steps: (stats.accepted, stats.rejected),
+        census: sim.error_census().cloned().unwrap_or_default(),
+        names: (0..layout.dim).map(|i| layout.component_name(i)).collect(),
     })
 }
 
@@ -131,6 +168,34 @@ pub fn worst_changes(r: &Run, r0: &Run, compliant: bool) -> (f64, f64) {
     (conv, rattle)
 }
 
+/// The reading of the step rows (from the error census of each set's runs, in report order:
+/// name, runs over [`RTOLS`]): what sets the step at the default and the screening tolerance.
+fn steps_reading(sets: &[(&str, Vec<Run>)]) -> String {
+    let at = |rtol: f64| RTOLS.iter().position(|&r| r == rtol).unwrap_or(0);
+    let (d, sc) = (at(DEFAULT_RTOL), at(SCREEN_RTOL));
+    let mut parts = Vec::new();
+    for (name, runs) in sets {
+        let set = name.split(" (").next().unwrap_or(name);
+        let (group, share) = runs[d].limiting_group();
+        let cap =
+            |k: usize| 100.0 * runs[k].census.at_cap as f64 / runs[k].census.trials.max(1) as f64;
+        parts.push(format!(
+            "on the {set} the term of `{group}` dominates the error estimate of {share:.1} % of \
+             the trial steps at rtol {DEFAULT_RTOL:e}, and {:.1} % of them run at the step cap \
+             ({:.1} % at {SCREEN_RTOL:e})",
+            cap(d),
+            cap(sc)
+        ));
+    }
+    format!(
+        "What sets the step (the integrator's error census, `Simulation::set_error_census`): {}. \
+         The tolerance buys the accuracy of those components; where the steps reach the cap \
+         (max_step = {} / f_mesh), a looser rtol no longer lengthens them.",
+        parts.join("; "),
+        crate::params::Params::reference().max_step_mesh_fraction
+    )
+}
+
 /// The Markdown report of both sets: per set a table of every metric at rtol 1e-9 and its
 /// change at each looser tolerance in %, the J of the GA candidates, the worst changes, the
 /// verdict and the cost.
@@ -145,8 +210,13 @@ pub fn report() -> Result<String, AppError> {
          (Δt, u0, u1) screened from the MD snapshot as `pgep optimize` does. Converged: every \
          metric without † and every J within {CONVERGED_PCT} % of rtol 1e-9. Cost: RHS \
          evaluations per simulated second (deterministic) and wall ms per simulated second of \
-         the full run with sampling and metrics (one core, machine-dependent).\n"
+         the full run with sampling and metrics (one core, machine-dependent). Steps (the full \
+         run, deterministic): accepted per simulated second, the rejected and the capped \
+         (h = max_step) share of the trial steps, and the state components whose term \
+         dominates the error estimate (the integrator's error census; `d/dt e_p*` = the \
+         planets' elastic rates together).\n"
     );
+    let mut steps_read: Vec<(&str, Vec<Run>)> = Vec::new();
     for (name, base, compliant) in [
         (
             "paper set (`pgep-reference.toml`)",
@@ -209,6 +279,29 @@ pub fn report() -> Result<String, AppError> {
         }
         t.row(cost);
         t.row(wall);
+        let mut accepted = vec![Cell::text("accepted steps per simulated second")];
+        let mut rejected = vec![Cell::text("rejected steps [% of trial steps]")];
+        let mut capped = vec![Cell::text("trial steps at the step cap [%]")];
+        let mut limiting = vec![Cell::text("error estimate set by [% of trial steps]")];
+        for r in &runs {
+            let (acc, rej) = r.steps;
+            accepted.push(Cell::num(
+                acc as f64 / base.sim_end_s,
+                format!("{:.0}", acc as f64 / base.sim_end_s),
+            ));
+            let trials = r.census.trials.max(1) as f64;
+            let rej_pct = 100.0 * rej as f64 / (acc + rej).max(1) as f64;
+            rejected.push(Cell::num(rej_pct, format!("{rej_pct:.1}")));
+            let cap_pct = 100.0 * r.census.at_cap as f64 / trials;
+            capped.push(Cell::num(cap_pct, format!("{cap_pct:.1}")));
+            let (group, share) = r.limiting_group();
+            limiting.push(Cell::text(format!("{group} {share:.1}")));
+        }
+        t.row(accepted);
+        t.row(rejected);
+        t.row(capped);
+        t.row(limiting);
+        steps_read.push((name, runs));
         let _ = writeln!(md, "**{name}**\n\n{}", t.markdown());
     }
     let _ = writeln!(
@@ -221,5 +314,37 @@ pub fn report() -> Result<String, AppError> {
          1e-7 (post-impact rattle after the first impact at 0.207 s), and the FMU's tests \
          document their bounds at 1e-8."
     );
+    let _ = writeln!(md, "\n{}", steps_reading(&steps_read));
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The limiting group adds the planets' components up under one name and reports its share
+    /// of the trial steps; a name without a number stays itself.
+    #[test]
+    fn limiting_group_sums_the_planets() {
+        let names = ["e_s", "d/dt e_p1", "d/dt e_p2", "d/dt e_p3", "omega_ref"];
+        let run = |limiting: Vec<u64>| Run {
+            metrics: Metrics::default(),
+            rhs_per_s: 0.0,
+            wall_ms_per_s: 0.0,
+            j: Vec::new(),
+            steps: (0, 0),
+            census: ErrorCensus {
+                trials: limiting.iter().sum(),
+                limiting,
+                rejected: vec![0; 5],
+                at_cap: 0,
+            },
+            names: names.iter().map(|s| s.to_string()).collect(),
+        };
+        // 30 of 100 on e_s alone, 60 over the three planets
+        let (g, share) = run(vec![30, 20, 20, 20, 10]).limiting_group();
+        assert_eq!((g.as_str(), share), ("d/dt e_p*", 60.0));
+        let (g, share) = run(vec![70, 10, 10, 0, 10]).limiting_group();
+        assert_eq!((g.as_str(), share), ("e_s", 70.0));
+    }
 }

@@ -46,6 +46,41 @@ impl Layout {
     pub fn rate(&self, i: usize) -> usize {
         self.nq + i
     }
+
+    /// The name of state component `i` in the spec's symbols (§1, §15, §21): `e_s`, `phi_r`,
+    /// `phi_c`, `e_p1` … `e_pN`, `e_w`, `e_h`, their rates `d/dt e_s` …, `omega_ref`, `W`,
+    /// `T_lag`, `omega_v`, `u` (tyre relaxation), `x_F`, `T_F`, `x_R`, `T_R`, `E_def`.
+    pub fn component_name(&self, i: usize) -> String {
+        let position = |q: usize| match q {
+            Self::ES => "e_s".to_string(),
+            Self::PR => "phi_r".to_string(),
+            Self::PC => "phi_c".to_string(),
+            q if q < Self::EP + self.n => format!("e_p{}", q - Self::EP + 1),
+            q if q == self.ew() => "e_w".to_string(),
+            _ => "e_h".to_string(),
+        };
+        let named = [
+            (Some(self.w_ref), "omega_ref"),
+            (Some(self.work), "W"),
+            (self.lag, "T_lag"),
+            (self.body, "omega_v"),
+            (self.body.map(|b| b + 1), "u"),
+            (self.deficit, "E_def"),
+        ];
+        if i < self.nq {
+            return position(i);
+        }
+        if i < 2 * self.nq {
+            return format!("d/dt {}", position(i - self.nq));
+        }
+        if let Some((_, name)) = named.iter().find(|(k, _)| *k == Some(i)) {
+            return name.to_string();
+        }
+        match self.brake {
+            Some(b) if (b..b + 4).contains(&i) => ["x_F", "T_F", "x_R", "T_R"][i - b].to_string(),
+            _ => format!("y[{i}]"),
+        }
+    }
 }
 
 /// Constants of the compliant driveline (§15.2).

@@ -548,4 +548,21 @@ mod tests {
         }
         assert_eq!(checked, 4 * 2 * 404 * 3);
     }
+
+    /// Every state component has its own name, from the spec's symbols, on both sets.
+    #[test]
+    fn state_components_have_distinct_names() {
+        for p in [Params::reference(), Params::compliant()] {
+            let l = Model::new(&p).unwrap().layout;
+            let names: Vec<String> = (0..l.dim).map(|i| l.component_name(i)).collect();
+            let mut unique = names.clone();
+            unique.sort();
+            unique.dedup();
+            assert_eq!(unique.len(), l.dim, "{names:?}");
+            assert!(names.iter().all(|n| !n.starts_with("y[")), "{names:?}");
+            assert_eq!(names[Layout::EP], "e_p1");
+            assert_eq!(names[l.rate(Layout::EP)], "d/dt e_p1");
+            assert_eq!(names[l.w_ref], "omega_ref");
+        }
+    }
 }

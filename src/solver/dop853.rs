@@ -30,6 +30,26 @@ fn stage_arg<const S: usize>(out: &mut [f64], y: &[f64], h: f64, k: &[Vec<f64>])
     }
 }
 
+/// `w·a` over the 8 stages a DOP853 step's solution and error estimates combine (k1, k6 … k12),
+/// summed left to right as Hairer's code writes the terms.
+#[inline(always)]
+pub(super) fn weighted8(w: &[f64; 8], a: &[f64; 8]) -> f64 {
+    w[0] * a[0]
+        + w[1] * a[1]
+        + w[2] * a[2]
+        + w[3] * a[3]
+        + w[4] * a[4]
+        + w[5] * a[5]
+        + w[6] * a[6]
+        + w[7] * a[7]
+}
+
+/// The error scale of one component: atol + rtol · max(|y_old|, |y_new|).
+#[inline(always)]
+pub(super) fn error_scale(atol: f64, rtol: f64, y_old: f64, y_new: f64) -> f64 {
+    atol + rtol * y_old.abs().max(y_new.abs())
+}
+
 /// 0 when all entries are finite, NaN otherwise (branch-free, vectorisable).
 #[inline(always)]
 fn finite_probe(v: &[f64]) -> f64 {
@@ -82,6 +102,9 @@ pub struct Dop853 {
     pub(super) g_work: Vec<f64>,
     pub(super) g_best: Vec<f64>,
     pub(super) g_probe: Vec<f64>,
+    /// Which state component sets each trial step's error estimate (a diagnostic, off by
+    /// default: [`Dop853::set_error_census`]).
+    pub(super) census: Option<super::census::ErrorCensus>,
 }
 
 impl std::fmt::Debug for Dop853 {
@@ -220,6 +243,7 @@ impl Dop853 {
             g_work: g(),
             g_best: g(),
             g_probe: g(),
+            census: None,
         })
     }
 
@@ -393,7 +417,11 @@ impl Dop853 {
             let at = self.plan(&mut run, t_end)?;
             self.lazy.get_mut().valid = false;
             let err = self.trial(sys, at.t_old, at.h);
-            match self.error_test(sys, &at, err) {
+            let verdict = self.error_test(sys, &at, err);
+            if self.census.is_some() {
+                self.census_record(at.h, matches!(verdict, Verdict::TooLarge));
+            }
+            match verdict {
                 Verdict::Passed => {}
                 Verdict::TooLarge => {
                     self.reject(sys, &mut run, &at, err, n_ev, &ctl);
@@ -761,38 +789,13 @@ impl Dop853 {
         let mut err3 = 0.0;
         let mut probe = 0.0;
         for i in 0..n {
-            let (a0, a5, a6, a7) = (k0[i], k5[i], k6[i], k7[i]);
-            let (a8, a9, a10, a11) = (k8[i], k9[i], k10[i], k11[i]);
-            let inc = B[0] * a0
-                + B[1] * a5
-                + B[2] * a6
-                + B[3] * a7
-                + B[4] * a8
-                + B[5] * a9
-                + B[6] * a10
-                + B[7] * a11;
-            let ynew = y[i] + h * inc;
+            let a = [k0[i], k5[i], k6[i], k7[i], k8[i], k9[i], k10[i], k11[i]];
+            let ynew = y[i] + h * weighted8(&B, &a);
             yn[i] = ynew;
             probe += ynew * 0.0;
-            let sk = atol[i] + rtol * y[i].abs().max(ynew.abs());
-            let e5 = (E5[0] * a0
-                + E5[1] * a5
-                + E5[2] * a6
-                + E5[3] * a7
-                + E5[4] * a8
-                + E5[5] * a9
-                + E5[6] * a10
-                + E5[7] * a11)
-                / sk;
-            let e3 = (E3[0] * a0
-                + E3[1] * a5
-                + E3[2] * a6
-                + E3[3] * a7
-                + E3[4] * a8
-                + E3[5] * a9
-                + E3[6] * a10
-                + E3[7] * a11)
-                / sk;
+            let sk = error_scale(atol[i], rtol, y[i], ynew);
+            let e5 = weighted8(&E5, &a) / sk;
+            let e3 = weighted8(&E3, &a) / sk;
             err5 += e5 * e5;
             err3 += e3 * e3;
         }

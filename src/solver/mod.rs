@@ -129,11 +129,14 @@
 //! * `dop853.rs`: [`Dop853`], whose `integrate` runs the phases trial step → error test →
 //!   event scan → accept / reject / retake;
 //! * `dense.rs`: the dense output [`DenseStep`] and its lazily computed extra stages;
+//! * `census.rs`: the error census [`ErrorCensus`] (which component sets the step; a
+//!   diagnostic, off by default);
 //! * `events.rs`: the event scan (Illinois regula falsi), the last-stage check and the
 //!   post-event derivative;
 //! * `test_problems.rs`: problems with analytic solutions, shared by the unit tests and the
 //!   benchmarks ([`test_problems`]).
 
+mod census;
 mod dense;
 mod dop853;
 mod events;
@@ -143,6 +146,7 @@ pub mod test_problems;
 #[cfg(test)]
 mod tests;
 
+pub use census::ErrorCensus;
 pub use dense::DenseStep;
 pub use dop853::Dop853;
 
