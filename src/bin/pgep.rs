@@ -129,6 +129,11 @@ enum Cmd {
         /// Also write the metrics as JSON here.
         #[arg(long)]
         metrics_json: Option<PathBuf>,
+        /// Also print what sets the accurate integrator's steps: the state components whose
+        /// term dominates the error estimate, and the share of steps at the step cap (the
+        /// error census).
+        #[arg(long)]
+        census: bool,
     },
     /// Genetic-algorithm search of a shaper's parameters (spec §8, §15.7), or NSGA-II with --pareto.
     Optimize(optimize::OptimizeArgs),
@@ -192,6 +197,38 @@ enum Cmd {
     },
 }
 
+/// The error census of `sim` (`pgep simulate --census`): the components that dominate at least
+/// 1 % of the trial steps' error estimates, and the share of steps at the step cap.
+fn print_census(sim: &Simulation) {
+    let Some(c) = sim.error_census() else {
+        return;
+    };
+    if sim.fixed_step().is_some() {
+        println!(
+            "what sets the step: the fixed step {:e} s of the {} integrator (no error estimate)",
+            sim.fixed_step().unwrap_or(0.0),
+            sim.settings().integrator.name()
+        );
+        return;
+    }
+    let trials = c.trials.max(1) as f64;
+    println!(
+        "what sets the step (error census of {} trial steps; {:.1} % at the step cap): the \
+         term that dominates the error estimate",
+        c.trials,
+        100.0 * c.at_cap as f64 / trials
+    );
+    let layout = sim.model().layout;
+    for (i, share) in c.ranked().into_iter().filter(|&(_, s)| s >= 0.01) {
+        println!(
+            "  {:<12} {:5.1} % of the trial steps, {} of them rejected",
+            layout.component_name(i),
+            100.0 * share,
+            c.rejected[i]
+        );
+    }
+}
+
 /// A generated Markdown table `md` (written by `command`): with `check`, exit 1 unless that
 /// README's block between `markers` equals it; else write it to `out` and, with `readme`,
 /// into that README's block.
@@ -253,6 +290,7 @@ fn run(cli: Cli) -> Result<(), AppError> {
             rtol,
             out,
             metrics_json,
+            census,
         } => {
             let mut params = p.load().map_err(AppError::Usage)?;
             if let Some(s) = shaper {
@@ -276,6 +314,7 @@ fn run(cli: Cli) -> Result<(), AppError> {
             }
             let start = std::time::Instant::now();
             let mut sim = Simulation::offline(&params, settings)?;
+            sim.set_error_census(census);
             for w in &sim.model().gear.warnings {
                 eprintln!("warning: {w}");
             }
@@ -298,6 +337,9 @@ fn run(cli: Cli) -> Result<(), AppError> {
                 stats.events,
                 stats.rhs_evals
             );
+            if census {
+                print_census(&sim);
+            }
             println!("metrics (1e-5 s grid, spec §8/§15.4):");
             print!("{}", metrics_table(&m).text("  "));
             if let Some(path) = metrics_json {
