@@ -16,6 +16,7 @@ use crate::app::table::{
 };
 use crate::app::AppError;
 use crate::metrics::{self, Metrics};
+use crate::model::Layout;
 use crate::optimize::shaper_problem::{default_space, Objectives, ShaperProblem};
 use crate::optimize::Problem;
 use crate::params::{Params, ShaperKind};
@@ -62,11 +63,11 @@ pub struct Run {
     pub j: Vec<f64>,
     /// Accepted and rejected steps of the full run.
     pub steps: (u64, u64),
-    /// What set the full run's steps: the integrator's error census, with the state
-    /// components' names ([`crate::model::Layout::component_name`]).
+    /// What set the full run's steps: the integrator's error census.
     pub census: ErrorCensus,
-    /// The name of every state component (index = component).
-    pub names: Vec<String>,
+    /// The state layout of the run (the census's components are named by
+    /// [`Layout::component_name`]).
+    pub layout: Layout,
 }
 
 impl Run {
@@ -74,7 +75,8 @@ impl Run {
     /// that dominates the error estimate of the most trial steps, and its share of them [%].
     pub fn limiting_group(&self) -> (String, f64) {
         let mut groups: Vec<(String, u64)> = Vec::new();
-        for (name, &c) in self.names.iter().zip(&self.census.limiting) {
+        for (i, &c) in self.census.limiting.iter().enumerate() {
+            let name = self.layout.component_name(i);
             let g = match name.trim_end_matches(|ch: char| ch.is_ascii_digit()) {
                 stem if stem.len() < name.len() => format!("{stem}*"),
                 _ => name.clone(),
@@ -131,7 +133,6 @@ pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
         .map(|x| problem.evaluate(x).0.f[0])
         .collect();
     let stats = sim.stats();
-    let layout = sim.model().layout;
     Ok(Run {
         metrics: m,
         rhs_per_s: stats.rhs_evals as f64 / base.sim_end_s,
@@ -139,7 +140,7 @@ pub fn run(base: &Params, rtol: f64) -> Result<Run, SimError> {
         j,
         steps: (stats.accepted, stats.rejected),
         census: sim.error_census().cloned().unwrap_or_default(),
-        names: (0..layout.dim).map(|i| layout.component_name(i)).collect(),
+        layout: sim.model().layout,
     })
 }
 
@@ -169,12 +170,13 @@ pub fn worst_changes(r: &Run, r0: &Run, compliant: bool) -> (f64, f64) {
 }
 
 /// The reading of the step rows (from the error census of each set's runs, in report order:
-/// name, runs over [`RTOLS`]): what sets the step at the default and the screening tolerance.
-fn steps_reading(sets: &[(&str, Vec<Run>)]) -> String {
+/// name, the set's `max_step_mesh_fraction`, runs over [`RTOLS`]): what sets the step at the
+/// default and the screening tolerance.
+fn steps_reading(sets: &[(&str, f64, Vec<Run>)]) -> String {
     let at = |rtol: f64| RTOLS.iter().position(|&r| r == rtol).unwrap_or(0);
     let (d, sc) = (at(DEFAULT_RTOL), at(SCREEN_RTOL));
     let mut parts = Vec::new();
-    for (name, runs) in sets {
+    for (name, fraction, runs) in sets {
         let set = name.split(" (").next().unwrap_or(name);
         let (group, share) = runs[d].limiting_group();
         let cap =
@@ -182,17 +184,16 @@ fn steps_reading(sets: &[(&str, Vec<Run>)]) -> String {
         parts.push(format!(
             "on the {set} the term of `{group}` dominates the error estimate of {share:.1} % of \
              the trial steps at rtol {DEFAULT_RTOL:e}, and {:.1} % of them run at the step cap \
-             ({:.1} % at {SCREEN_RTOL:e})",
+             max_step = {fraction} / f_mesh ({:.1} % at {SCREEN_RTOL:e})",
             cap(d),
             cap(sc)
         ));
     }
     format!(
         "What sets the step (the integrator's error census, `Simulation::set_error_census`): {}. \
-         The tolerance buys the accuracy of those components; where the steps reach the cap \
-         (max_step = {} / f_mesh), a looser rtol no longer lengthens them.",
-        parts.join("; "),
-        crate::params::Params::reference().max_step_mesh_fraction
+         The tolerance buys the accuracy of those components; where the steps reach the cap, a \
+         looser rtol no longer lengthens them.",
+        parts.join("; ")
     )
 }
 
@@ -216,7 +217,7 @@ pub fn report() -> Result<String, AppError> {
          dominates the error estimate (the integrator's error census; `d/dt e_p*` = the \
          planets' elastic rates together).\n"
     );
-    let mut steps_read: Vec<(&str, Vec<Run>)> = Vec::new();
+    let mut steps_read: Vec<(&str, f64, Vec<Run>)> = Vec::new();
     for (name, base, compliant) in [
         (
             "paper set (`pgep-reference.toml`)",
@@ -301,7 +302,7 @@ pub fn report() -> Result<String, AppError> {
         t.row(rejected);
         t.row(capped);
         t.row(limiting);
-        steps_read.push((name, runs));
+        steps_read.push((name, base.max_step_mesh_fraction, runs));
         let _ = writeln!(md, "**{name}**\n\n{}", t.markdown());
     }
     let _ = writeln!(
@@ -326,25 +327,43 @@ mod tests {
     /// of the trial steps; a name without a number stays itself.
     #[test]
     fn limiting_group_sums_the_planets() {
-        let names = ["e_s", "d/dt e_p1", "d/dt e_p2", "d/dt e_p3", "omega_ref"];
-        let run = |limiting: Vec<u64>| Run {
-            metrics: Metrics::default(),
-            rhs_per_s: 0.0,
-            wall_ms_per_s: 0.0,
-            j: Vec::new(),
-            steps: (0, 0),
-            census: ErrorCensus {
-                trials: limiting.iter().sum(),
-                limiting,
-                rejected: vec![0; 5],
-                at_cap: 0,
-            },
-            names: names.iter().map(|s| s.to_string()).collect(),
+        // the paper set: e_s = 0, …, d/dt e_p1 … d/dt e_p4 = 11 … 14, omega_ref = 16
+        let layout = crate::model::Model::new(&Params::reference())
+            .unwrap()
+            .layout;
+        let run = |counts: &[(usize, u64)]| {
+            let mut limiting = vec![0; layout.dim];
+            for &(i, c) in counts {
+                limiting[i] = c;
+            }
+            Run {
+                metrics: Metrics::default(),
+                rhs_per_s: 0.0,
+                wall_ms_per_s: 0.0,
+                j: Vec::new(),
+                steps: (0, 0),
+                census: ErrorCensus {
+                    trials: limiting.iter().sum(),
+                    rejected: vec![0; layout.dim],
+                    limiting,
+                    at_cap: 0,
+                },
+                layout,
+            }
         };
+        let ep = |k: usize| layout.rate(Layout::EP + k);
         // 30 of 100 on e_s alone, 60 over the three planets
-        let (g, share) = run(vec![30, 20, 20, 20, 10]).limiting_group();
+        let (g, share) = run(&[
+            (0, 30),
+            (ep(0), 20),
+            (ep(1), 20),
+            (ep(2), 20),
+            (layout.w_ref, 10),
+        ])
+        .limiting_group();
         assert_eq!((g.as_str(), share), ("d/dt e_p*", 60.0));
-        let (g, share) = run(vec![70, 10, 10, 0, 10]).limiting_group();
+        let (g, share) =
+            run(&[(0, 70), (ep(0), 10), (ep(1), 10), (layout.w_ref, 10)]).limiting_group();
         assert_eq!((g.as_str(), share), ("e_s", 70.0));
     }
 }

@@ -203,10 +203,9 @@ fn print_census(sim: &Simulation) {
     let Some(c) = sim.error_census() else {
         return;
     };
-    if sim.fixed_step().is_some() {
+    if let Some(h) = sim.fixed_step() {
         println!(
-            "what sets the step: the fixed step {:e} s of the {} integrator (no error estimate)",
-            sim.fixed_step().unwrap_or(0.0),
+            "what sets the step: the fixed step {h:e} s of the {} integrator (no error estimate)",
             sim.settings().integrator.name()
         );
         return;
